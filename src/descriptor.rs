@@ -1,0 +1,326 @@
+//! The flat, versioned C descriptor of a layered material and the small argument structs of
+//! the C API. Everything here is `#[repr(C)]` and crosses the boundary as is; enums cross as
+//! `uint32_t` and are checked by `validate` (an out-of-range Rust enum would be UB).
+
+use std::ffi::{c_char, c_void};
+
+/// Maximum number of entries in `LayeredMaterial::layers` (interfaces and media together).
+pub const LAYERED_MAX_LAYERS: usize = 64;
+
+/// A parameter that names no texture.
+pub const LAYERED_NO_TEXTURE: i32 = -1;
+
+/// Version of the descriptor layout, also encoded in `layered_version()`.
+pub const LAYERED_ABI_VERSION: u32 = 1;
+
+/// Kind of one entry of the stack (`LayeredLayer::kind`).
+#[repr(u32)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LayeredLayerKind {
+    /// Index-matched interface: no reflection, no refraction.
+    Null = 0,
+    /// Rough dielectric interface; `ior` is the IOR of what lies below it.
+    Dielectric = 1,
+    /// Rough conductor (opaque base); `eta`, `k` absolute, per RGB channel.
+    Conductor = 2,
+    /// Lambertian diffuse reflector (opaque base) with RGB `albedo`.
+    Diffuse = 3,
+    /// Homogeneous participating medium: `thickness`, `sigma_t`, single-scattering `albedo`, `g`.
+    Medium = 4,
+}
+
+impl LayeredLayerKind {
+    pub fn from_u32(v: u32) -> Option<Self> {
+        Some(match v {
+            0 => Self::Null,
+            1 => Self::Dielectric,
+            2 => Self::Conductor,
+            3 => Self::Diffuse,
+            4 => Self::Medium,
+            _ => return None,
+        })
+    }
+}
+
+/// Which estimator evaluates the material (`LayeredMaterial::estimator`).
+#[repr(u32)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LayeredEstimator {
+    /// The unidirectional multi-layer next-event estimator (Gamboa et al. 2020).
+    Unidirectional = 0,
+}
+
+impl LayeredEstimator {
+    pub fn from_u32(v: u32) -> Option<Self> {
+        match v {
+            0 => Some(Self::Unidirectional),
+            _ => None,
+        }
+    }
+}
+
+/// A scalar or RGB parameter: a constant, or a texture id resolved through the material's
+/// texture callback. Scalars use `value[0]` (and `out[0]` of the callback).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LayeredParam {
+    pub value: [f32; 3],
+    /// Texture id passed to the callback, or `LAYERED_NO_TEXTURE` for the constant `value`.
+    pub texture: i32,
+}
+
+impl LayeredParam {
+    pub const fn constant(v: f32) -> Self {
+        Self {
+            value: [v, v, v],
+            texture: LAYERED_NO_TEXTURE,
+        }
+    }
+    pub const fn rgb(v: [f32; 3]) -> Self {
+        Self {
+            value: v,
+            texture: LAYERED_NO_TEXTURE,
+        }
+    }
+}
+
+/// One entry of the stack. Which fields are read depends on `kind`; the others are ignored.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LayeredLayer {
+    /// A `LayeredLayerKind`.
+    pub kind: u32,
+    /// Dielectric: IOR of the material below the interface (> 0).
+    pub ior: LayeredParam,
+    /// Conductor: real part of the absolute complex IOR, RGB (> 0).
+    pub eta: LayeredParam,
+    /// Conductor: imaginary part of the absolute complex IOR, RGB (>= 0).
+    pub k: LayeredParam,
+    /// Dielectric/conductor: GGX roughness along the tangent (x) and bitangent (y), in (0, 1].
+    pub alpha_u: LayeredParam,
+    pub alpha_v: LayeredParam,
+    /// Diffuse: reflectance in [0, 1]. Medium: single-scattering albedo in [0, 1].
+    pub albedo: LayeredParam,
+    /// Interfaces: texture id of a tangent-space normal map (callback writes a unit normal
+    /// with z > 0 in out[0..3]), or `LAYERED_NO_TEXTURE`.
+    pub normal_map: i32,
+    /// Medium: thickness in depth units (>= 0).
+    pub thickness: LayeredParam,
+    /// Medium: extinction coefficient per depth unit, RGB (>= 0).
+    pub sigma_t: LayeredParam,
+    /// Medium: Henyey-Greenstein asymmetry in (-1, 1).
+    pub g: LayeredParam,
+}
+
+/// Argument of the texture callback.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LayeredTextureQuery {
+    /// Texture id named by the parameter.
+    pub texture: i32,
+    /// Index of the layer whose parameter is resolved.
+    pub layer: u32,
+    pub uv: [f32; 2],
+    pub position: [f32; 3],
+    /// Shading normal and tangent of the shading point, passed through from `LayeredShadingPoint`.
+    pub normal: [f32; 3],
+    pub tangent: [f32; 3],
+    pub primitive_id: u32,
+}
+
+/// Texture callback: writes the texel into `out[0..4]`. Called once per shading point and
+/// parameter, possibly from many threads at once.
+pub type LayeredTextureFn =
+    Option<unsafe extern "C" fn(user: *mut c_void, query: *const LayeredTextureQuery, out: *mut f32)>;
+
+/// The layered material. Fill with `layered_material_init()`, then set `num_layers` and
+/// `layers[0..num_layers]`, top first.
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct LayeredMaterial {
+    /// `sizeof(LayeredMaterial)`; set by `layered_material_init()`.
+    pub struct_size: u32,
+    pub num_layers: u32,
+    /// IOR of the medium above the stack (default 1).
+    pub exterior_ior: f32,
+    /// A `LayeredEstimator`.
+    pub estimator: u32,
+    /// Reserved, must be 0.
+    pub flags: u32,
+    pub texture_fn: LayeredTextureFn,
+    pub texture_user: *mut c_void,
+    pub layers: [LayeredLayer; LAYERED_MAX_LAYERS],
+}
+
+// The descriptor holds a user pointer that is only handed back to the callback.
+unsafe impl Send for LayeredMaterial {}
+unsafe impl Sync for LayeredMaterial {}
+
+/// Where the material is shaded; forwarded to the texture callback.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LayeredShadingPoint {
+    pub uv: [f32; 2],
+    pub position: [f32; 3],
+    pub normal: [f32; 3],
+    pub tangent: [f32; 3],
+    pub primitive_id: u32,
+}
+
+/// `LayeredSample::flags`: the sampled direction lies above the surface (z > 0).
+pub const LAYERED_SAMPLE_REFLECTION: u32 = 1;
+/// `LayeredSample::flags`: the sampled direction lies below the surface (z < 0).
+pub const LAYERED_SAMPLE_TRANSMISSION: u32 = 2;
+/// `LayeredSample::flags`: the walk hit the safety cap on path length (energy was lost).
+pub const LAYERED_SAMPLE_CAP_HIT: u32 = 8;
+
+/// Result of `layered_sample`. `flags == 0` means "no sample" (the walk was absorbed).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LayeredSample {
+    pub wo: [f32; 3],
+    /// f * |cos(wo)| / p, from the path throughput (not eval/pdf).
+    pub weight: [f32; 3],
+    /// Value of `layered_pdf(wi, wo)`, for MIS.
+    pub pdf: f32,
+    pub flags: u32,
+}
+
+/// Statistics of an `layered_eval_ex` call.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LayeredEvalStats {
+    /// Paths traced.
+    pub paths: u32,
+    /// Scattering vertices over all paths.
+    pub vertices: u64,
+    /// Paths stopped by the safety cap on path length (should stay 0).
+    pub cap_hits: u32,
+    /// Standard error of the returned mean, per channel (0 when paths < 2).
+    pub std_error: [f32; 3],
+}
+
+/// Error details from validation and from the JSON loader.
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct LayeredError {
+    /// A `LayeredStatus`.
+    pub status: u32,
+    /// Index of the offending layer, or -1 for the material itself.
+    pub layer: i32,
+    /// Name of the offending field (static string), or NULL.
+    pub field: *const c_char,
+    /// JSON loader: 1-based line and column of the error, or 0.
+    pub line: u32,
+    pub column: u32,
+    /// Human-readable message, NUL-terminated.
+    pub message: [c_char; 256],
+}
+
+impl Default for LayeredError {
+    fn default() -> Self {
+        Self {
+            status: 0,
+            layer: -1,
+            field: std::ptr::null(),
+            line: 0,
+            column: 0,
+            message: [0; 256],
+        }
+    }
+}
+
+impl LayeredLayer {
+    /// Defaults: a null interface with IOR 1.5, roughness 0.1, unit albedo, unit medium.
+    pub const fn default_layer() -> Self {
+        Self {
+            kind: LayeredLayerKind::Null as u32,
+            ior: LayeredParam::constant(1.5),
+            eta: LayeredParam::rgb([0.2, 0.92, 1.1]),
+            k: LayeredParam::rgb([3.91, 2.45, 2.14]),
+            alpha_u: LayeredParam::constant(0.1),
+            alpha_v: LayeredParam::constant(0.1),
+            albedo: LayeredParam::constant(1.0),
+            normal_map: LAYERED_NO_TEXTURE,
+            thickness: LayeredParam::constant(1.0),
+            sigma_t: LayeredParam::constant(1.0),
+            g: LayeredParam::constant(0.0),
+        }
+    }
+}
+
+impl LayeredMaterial {
+    /// The defaults `layered_material_init()` writes: no layers, exterior IOR 1, ours.
+    pub fn new() -> Self {
+        Self {
+            struct_size: std::mem::size_of::<Self>() as u32,
+            num_layers: 0,
+            exterior_ior: 1.0,
+            estimator: LayeredEstimator::Unidirectional as u32,
+            flags: 0,
+            texture_fn: None,
+            texture_user: std::ptr::null_mut(),
+            layers: [LayeredLayer::default_layer(); LAYERED_MAX_LAYERS],
+        }
+    }
+
+    /// Appends a layer; returns false when the stack is full.
+    pub fn push(&mut self, layer: LayeredLayer) -> bool {
+        let n = self.num_layers as usize;
+        if n >= LAYERED_MAX_LAYERS {
+            return false;
+        }
+        self.layers[n] = layer;
+        self.num_layers += 1;
+        true
+    }
+}
+
+impl Default for LayeredMaterial {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Convenience constructors used by the JSON loader, the tests and the benchmarks.
+impl LayeredLayer {
+    pub fn dielectric(ior: f32, alpha: f32) -> Self {
+        Self {
+            kind: LayeredLayerKind::Dielectric as u32,
+            ior: LayeredParam::constant(ior),
+            alpha_u: LayeredParam::constant(alpha),
+            alpha_v: LayeredParam::constant(alpha),
+            ..Self::default_layer()
+        }
+    }
+    pub fn conductor(eta: [f32; 3], k: [f32; 3], alpha: f32) -> Self {
+        Self {
+            kind: LayeredLayerKind::Conductor as u32,
+            eta: LayeredParam::rgb(eta),
+            k: LayeredParam::rgb(k),
+            alpha_u: LayeredParam::constant(alpha),
+            alpha_v: LayeredParam::constant(alpha),
+            ..Self::default_layer()
+        }
+    }
+    pub fn diffuse(albedo: [f32; 3]) -> Self {
+        Self {
+            kind: LayeredLayerKind::Diffuse as u32,
+            albedo: LayeredParam::rgb(albedo),
+            ..Self::default_layer()
+        }
+    }
+    pub fn null() -> Self {
+        Self::default_layer()
+    }
+    pub fn medium(thickness: f32, sigma_t: [f32; 3], albedo: [f32; 3], g: f32) -> Self {
+        Self {
+            kind: LayeredLayerKind::Medium as u32,
+            thickness: LayeredParam::constant(thickness),
+            sigma_t: LayeredParam::rgb(sigma_t),
+            albedo: LayeredParam::rgb(albedo),
+            g: LayeredParam::constant(g),
+            ..Self::default_layer()
+        }
+    }
+}

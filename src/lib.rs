@@ -1,0 +1,28 @@
+//! liblayered: layered BSDFs (stacks of rough interfaces with participating media between
+//! them) evaluated, sampled and given a PDF by a small position-free Monte Carlo simulation per
+//! call, after Gamboa, Gruson and Nowrouzezahrai, "An Efficient Transport Estimator for Complex
+//! Layered Materials" (EG 2020).
+//!
+//! Data flows one way: `ffi` (C ABI) -> `api` -> `stack` (resolved layers at one shading point)
+//! -> `estimator` -> the BSDF pieces (`microfacet`, `fresnel`, `interface`, `medium`).
+
+pub mod api;
+pub mod descriptor;
+pub mod estimator;
+pub mod ffi;
+pub mod fresnel;
+pub mod frame;
+pub mod interface;
+pub mod json;
+pub mod medium;
+pub mod microfacet;
+pub mod rng;
+pub mod stack;
+pub mod status;
+pub mod validate;
+
+pub use descriptor::*;
+pub use status::{Error, LayeredStatus};
+
+/// RGB triples (radiometric quantities) share glam's vector type.
+pub type Rgb = glam::Vec3;

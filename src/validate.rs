@@ -1,0 +1,235 @@
+//! Validation of a `LayeredMaterial`: every enum, every constant parameter of the fields its
+//! kind reads, the layout, and texture ids. Texture values are checked when resolved (`stack`).
+
+use std::ffi::{c_char, CStr};
+
+use crate::descriptor::*;
+use crate::status::{Error, LayeredStatus};
+
+/// Smallest accepted non-zero GGX roughness; smaller values are clamped to it.
+pub const MIN_ALPHA: f32 = 1e-4;
+/// Largest accepted IOR (dielectric, conductor eta, exterior).
+pub const MAX_IOR: f32 = 100.0;
+/// Largest accepted conductor k, sigma_t and thickness.
+pub const MAX_VALUE: f32 = 1e6;
+
+const FIELDS: &[(&str, &CStr)] = &[
+    ("struct_size", c"struct_size"),
+    ("num_layers", c"num_layers"),
+    ("exterior_ior", c"exterior_ior"),
+    ("estimator", c"estimator"),
+    ("flags", c"flags"),
+    ("texture_fn", c"texture_fn"),
+    ("kind", c"kind"),
+    ("ior", c"ior"),
+    ("eta", c"eta"),
+    ("k", c"k"),
+    ("alpha_u", c"alpha_u"),
+    ("alpha_v", c"alpha_v"),
+    ("albedo", c"albedo"),
+    ("normal_map", c"normal_map"),
+    ("thickness", c"thickness"),
+    ("sigma_t", c"sigma_t"),
+    ("g", c"g"),
+    ("layers", c"layers"),
+];
+
+/// Static C string for a field name used in an `Error` (NULL if unknown).
+pub fn field_cstr(name: &str) -> *const c_char {
+    FIELDS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, c)| c.as_ptr())
+        .unwrap_or(std::ptr::null())
+}
+
+fn err(status: LayeredStatus, layer: i32, field: &'static str, msg: String) -> Error {
+    Error::new(status, layer, Some(field), msg)
+}
+
+/// The legal range of one parameter, shared by validation and texture clamping.
+#[derive(Clone, Copy, Debug)]
+pub struct Range {
+    pub lo: f32,
+    pub hi: f32,
+    /// Whether `lo` itself is excluded.
+    pub lo_open: bool,
+}
+
+impl Range {
+    pub fn contains(&self, v: f32) -> bool {
+        v.is_finite() && v <= self.hi && (v > self.lo || (!self.lo_open && v == self.lo))
+    }
+    /// Clamp a (finite) texture value into the range.
+    pub fn clamp(&self, v: f32) -> f32 {
+        let lo = if self.lo_open {
+            self.lo + f32::EPSILON.max(self.lo.abs() * f32::EPSILON)
+        } else {
+            self.lo
+        };
+        v.clamp(lo, self.hi)
+    }
+}
+
+pub const IOR_RANGE: Range = Range { lo: 0.0, hi: MAX_IOR, lo_open: true };
+pub const K_RANGE: Range = Range { lo: 0.0, hi: MAX_VALUE, lo_open: false };
+pub const ALPHA_RANGE: Range = Range { lo: 0.0, hi: 1.0, lo_open: false };
+pub const UNIT_RANGE: Range = Range { lo: 0.0, hi: 1.0, lo_open: false };
+pub const DENSITY_RANGE: Range = Range { lo: 0.0, hi: MAX_VALUE, lo_open: false };
+pub const G_RANGE: Range = Range { lo: -0.999, hi: 0.999, lo_open: false };
+
+/// The fields a layer kind reads, with their ranges and whether they are RGB.
+pub fn fields_of(kind: LayeredLayerKind) -> &'static [(&'static str, Range, bool)] {
+    match kind {
+        LayeredLayerKind::Null => &[],
+        LayeredLayerKind::Dielectric => &[
+            ("ior", IOR_RANGE, false),
+            ("alpha_u", ALPHA_RANGE, false),
+            ("alpha_v", ALPHA_RANGE, false),
+        ],
+        LayeredLayerKind::Conductor => &[
+            ("eta", IOR_RANGE, true),
+            ("k", K_RANGE, true),
+            ("alpha_u", ALPHA_RANGE, false),
+            ("alpha_v", ALPHA_RANGE, false),
+        ],
+        LayeredLayerKind::Diffuse => &[("albedo", UNIT_RANGE, true)],
+        LayeredLayerKind::Medium => &[
+            ("thickness", DENSITY_RANGE, false),
+            ("sigma_t", DENSITY_RANGE, true),
+            ("albedo", UNIT_RANGE, true),
+            ("g", G_RANGE, false),
+        ],
+    }
+}
+
+pub fn param<'a>(layer: &'a LayeredLayer, field: &str) -> &'a LayeredParam {
+    match field {
+        "ior" => &layer.ior,
+        "eta" => &layer.eta,
+        "k" => &layer.k,
+        "alpha_u" => &layer.alpha_u,
+        "alpha_v" => &layer.alpha_v,
+        "albedo" => &layer.albedo,
+        "thickness" => &layer.thickness,
+        "sigma_t" => &layer.sigma_t,
+        "g" => &layer.g,
+        _ => unreachable!("unknown field {field}"),
+    }
+}
+
+/// Checks a descriptor; the first problem found is returned.
+pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
+    use LayeredStatus as S;
+    let size = std::mem::size_of::<LayeredMaterial>() as u32;
+    if m.struct_size != size {
+        return Err(err(
+            S::StructSize,
+            -1,
+            "struct_size",
+            format!("struct_size is {} but this library expects {size}", m.struct_size),
+        ));
+    }
+    if m.num_layers == 0 {
+        return Err(err(S::NoLayers, -1, "num_layers", "num_layers is 0".into()));
+    }
+    if m.num_layers as usize > LAYERED_MAX_LAYERS {
+        return Err(err(
+            S::TooManyLayers,
+            -1,
+            "num_layers",
+            format!("num_layers is {} but at most {LAYERED_MAX_LAYERS} are supported", m.num_layers),
+        ));
+    }
+    if LayeredEstimator::from_u32(m.estimator).is_none() {
+        return Err(err(S::InvalidEstimator, -1, "estimator", format!("unknown estimator {}", m.estimator)));
+    }
+    if m.flags != 0 {
+        return Err(err(S::Unsupported, -1, "flags", format!("reserved flags {:#x} set", m.flags)));
+    }
+    if !IOR_RANGE.contains(m.exterior_ior) {
+        return Err(err(
+            S::InvalidValue,
+            -1,
+            "exterior_ior",
+            format!("exterior_ior {} is not in (0, {MAX_IOR}]", m.exterior_ior),
+        ));
+    }
+    let layers = &m.layers[..m.num_layers as usize];
+    let mut kinds = [LayeredLayerKind::Null; LAYERED_MAX_LAYERS];
+    for (i, layer) in layers.iter().enumerate() {
+        let li = i as i32;
+        let Some(kind) = LayeredLayerKind::from_u32(layer.kind) else {
+            return Err(err(S::InvalidKind, li, "kind", format!("unknown layer kind {}", layer.kind)));
+        };
+        kinds[i] = kind;
+        for &(field, range, rgb) in fields_of(kind) {
+            let p = param(layer, field);
+            if p.texture != LAYERED_NO_TEXTURE {
+                if p.texture < 0 {
+                    return Err(err(S::InvalidValue, li, field, format!("texture id {} is negative", p.texture)));
+                }
+                if m.texture_fn.is_none() {
+                    return Err(err(
+                        S::TextureMissing,
+                        li,
+                        field,
+                        format!("names texture {} but texture_fn is NULL", p.texture),
+                    ));
+                }
+                continue;
+            }
+            let n = if rgb { 3 } else { 1 };
+            for &v in &p.value[..n] {
+                if !range.contains(v) {
+                    let open = if range.lo_open { "(" } else { "[" };
+                    return Err(err(
+                        S::InvalidValue,
+                        li,
+                        field,
+                        format!("value {v} is not in {open}{}, {}]", range.lo, range.hi),
+                    ));
+                }
+                if (field == "alpha_u" || field == "alpha_v") && v == 0.0 {
+                    return Err(err(
+                        S::Unsupported,
+                        li,
+                        field,
+                        "alpha = 0 (an exact smooth interface) is not supported yet; use alpha >= 1e-4".into(),
+                    ));
+                }
+            }
+        }
+        if matches!(
+            kind,
+            LayeredLayerKind::Dielectric | LayeredLayerKind::Conductor | LayeredLayerKind::Diffuse
+        ) && layer.normal_map != LAYERED_NO_TEXTURE
+        {
+            if layer.normal_map < 0 {
+                return Err(err(S::InvalidValue, li, "normal_map", format!("texture id {} is negative", layer.normal_map)));
+            }
+            if m.texture_fn.is_none() {
+                return Err(err(S::TextureMissing, li, "normal_map", "names a texture but texture_fn is NULL".into()));
+            }
+        }
+    }
+    // Layout: layers below the first opaque interface are never reached; what is above it
+    // (or the whole stack) must end in an interface, and something must scatter.
+    let reach = kinds[..layers.len()]
+        .iter()
+        .position(|k| matches!(k, LayeredLayerKind::Conductor | LayeredLayerKind::Diffuse))
+        .map_or(layers.len(), |i| i + 1);
+    let reached = &kinds[..reach];
+    if reached.last() == Some(&LayeredLayerKind::Medium) {
+        return Err(err(
+            S::InvalidLayout,
+            reach as i32 - 1,
+            "kind",
+            "a medium at the bottom of the stack has no interface below it".into(),
+        ));
+    }
+    if reached.iter().all(|k| *k == LayeredLayerKind::Null) {
+        return Err(err(S::InvalidLayout, -1, "layers", "the stack has no interface or medium that scatters".into()));
+    }
+    Ok(())
+}

@@ -421,8 +421,8 @@ impl Loader<'_> {
             return path;
         };
         if obj.contains_key("medium") {
-            path.push(Seg::Key("medium".into()));
             if MEDIUM_KEYS.contains(&field) {
+                path.push(Seg::Key("medium".into()));
                 path.push(Seg::Key(field.into()));
             }
             return path;

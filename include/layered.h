@@ -24,6 +24,11 @@
 // `LayeredSample::flags`: the walk hit the safety cap on path length (energy was lost).
 #define LAYERED_SAMPLE_CAP_HIT 8
 
+// Safety cap on vertices per path; Russian roulette ends paths long before it.
+#define PATH_CAP (1 << 16)
+
+#define MAX LAYERED_MAX_LAYERS
+
 // Result of every fallible call. `LAYERED_STATUS_OK` is 0.
 enum LayeredStatus
 #if defined(__cplusplus) || __STDC_VERSION__ >= 202311L

@@ -1,11 +1,116 @@
-//! Safe Rust entry points behind the C ABI.
+//! Safe Rust entry points behind the C ABI: resolve the stack, check directions, run the
+//! estimator, package the results.
+
+use glam::Vec3;
+
 use crate::descriptor::*;
+use crate::estimator::{self, unidirectional::PathStats};
+use crate::rng::Sampler;
+use crate::stack::{self, Stack};
 use crate::status::LayeredStatus;
 use crate::Rgb;
 
-pub fn eval(_m: &LayeredMaterial, _p: &LayeredShadingPoint, _wi: [f32; 3], _wo: [f32; 3], _seed: u64, _samples: u32) -> Result<([f32; 3], LayeredEvalStats), LayeredStatus> {
-    let _ = Rgb::ZERO;
-    todo!()
+/// Unit direction, or `InvalidDirection` for NaN, infinite or zero-length input.
+pub fn direction(w: [f32; 3]) -> Result<Vec3, LayeredStatus> {
+    let v = Vec3::from_array(w);
+    let len = v.length();
+    if !v.is_finite() || !(len > 1e-20) || !len.is_finite() {
+        return Err(LayeredStatus::InvalidDirection);
+    }
+    Ok(v / len)
 }
-pub fn sample(_m: &LayeredMaterial, _p: &LayeredShadingPoint, _wi: [f32; 3], _seed: u64) -> Result<LayeredSample, LayeredStatus> { todo!() }
-pub fn pdf(_m: &LayeredMaterial, _p: &LayeredShadingPoint, _wi: [f32; 3], _wo: [f32; 3], _seed: u64) -> Result<f32, LayeredStatus> { todo!() }
+
+/// Whether a direction lies on a side of the surface where the stack can receive or emit light.
+fn usable(stack: &Stack, w: Vec3) -> bool {
+    w.z > 0.0 || (w.z < 0.0 && stack.transmissive())
+}
+
+pub fn eval(
+    m: &LayeredMaterial,
+    p: &LayeredShadingPoint,
+    wi: [f32; 3],
+    wo: [f32; 3],
+    seed: u64,
+    samples: u32,
+) -> Result<([f32; 3], LayeredEvalStats), LayeredStatus> {
+    if samples == 0 {
+        return Err(LayeredStatus::InvalidArgument);
+    }
+    let (wi, wo) = (direction(wi)?, direction(wo)?);
+    let stack = stack::resolve(m, p)?;
+    let mut out = LayeredEvalStats {
+        paths: samples,
+        ..Default::default()
+    };
+    if !usable(&stack, wi) || !usable(&stack, wo) {
+        return Ok(([0.0; 3], out));
+    }
+    let mut rng = Sampler::new(seed);
+    let (f, err, stats, caps) = estimator::eval(&stack, wi, wo, samples, &mut rng);
+    out.vertices = stats.vertices;
+    out.cap_hits = caps;
+    out.std_error = err.to_array();
+    Ok((sanitize(f).to_array(), out))
+}
+
+pub fn sample(
+    m: &LayeredMaterial,
+    p: &LayeredShadingPoint,
+    wi: [f32; 3],
+    seed: u64,
+) -> Result<LayeredSample, LayeredStatus> {
+    let wi = direction(wi)?;
+    let stack = stack::resolve(m, p)?;
+    let none = LayeredSample::default();
+    if !usable(&stack, wi) {
+        return Ok(none);
+    }
+    let mut rng = Sampler::new(seed);
+    let mut stats = PathStats::default();
+    let Some((wo, weight)) = estimator::sample(&stack, wi, &mut rng, &mut stats) else {
+        return Ok(LayeredSample {
+            flags: if stats.cap_hit {
+                LAYERED_SAMPLE_CAP_HIT
+            } else {
+                0
+            },
+            ..none
+        });
+    };
+    let weight = sanitize(weight);
+    if wo.z == 0.0 || weight == Rgb::ZERO {
+        return Ok(none);
+    }
+    let side = if wo.z > 0.0 {
+        LAYERED_SAMPLE_REFLECTION
+    } else {
+        LAYERED_SAMPLE_TRANSMISSION
+    };
+    Ok(LayeredSample {
+        wo: wo.to_array(),
+        weight: weight.to_array(),
+        pdf: estimator::pdf(&stack, wi, wo),
+        flags: side,
+    })
+}
+
+pub fn pdf(
+    m: &LayeredMaterial,
+    p: &LayeredShadingPoint,
+    wi: [f32; 3],
+    wo: [f32; 3],
+    _seed: u64,
+) -> Result<f32, LayeredStatus> {
+    let (wi, wo) = (direction(wi)?, direction(wo)?);
+    let stack = stack::resolve(m, p)?;
+    if !usable(&stack, wi) || !usable(&stack, wo) {
+        return Ok(0.0);
+    }
+    let p = estimator::pdf(&stack, wi, wo);
+    Ok(if p.is_finite() && p > 0.0 { p } else { 0.0 })
+}
+
+/// Non-finite or negative channels (a numerical accident) become 0, never NaN for the caller.
+fn sanitize(v: Rgb) -> Rgb {
+    Rgb::select(v.is_finite_mask() & v.cmpgt(Rgb::ZERO), v, Rgb::ZERO)
+}

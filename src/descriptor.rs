@@ -130,8 +130,9 @@ pub struct LayeredTextureQuery {
 
 /// Texture callback: writes the texel into `out[0..4]`. Called once per shading point and
 /// parameter, possibly from many threads at once.
-pub type LayeredTextureFn =
-    Option<unsafe extern "C" fn(user: *mut c_void, query: *const LayeredTextureQuery, out: *mut f32)>;
+pub type LayeredTextureFn = Option<
+    unsafe extern "C" fn(user: *mut c_void, query: *const LayeredTextureQuery, out: *mut f32),
+>;
 
 /// The layered material. Fill with `layered_material_init()`, then set `num_layers` and
 /// `layers[0..num_layers]`, top first.

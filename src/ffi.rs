@@ -122,7 +122,16 @@ pub unsafe extern "C" fn layered_eval(
     seed: u64,
     out_f: *mut f32,
 ) -> LayeredStatus {
-    layered_eval_ex(material, point, wi, wo, seed, 1, out_f, std::ptr::null_mut())
+    layered_eval_ex(
+        material,
+        point,
+        wi,
+        wo,
+        seed,
+        1,
+        out_f,
+        std::ptr::null_mut(),
+    )
 }
 
 /// Evaluates f(wi, wo) (RGB, **without** the cosine factor) in the local shading frame
@@ -309,7 +318,11 @@ pub unsafe extern "C" fn layered_json_material_names(
                 }
                 let mut at = 0;
                 for n in &names {
-                    std::ptr::copy_nonoverlapping(n.as_ptr() as *const c_char, buf.add(at), n.len());
+                    std::ptr::copy_nonoverlapping(
+                        n.as_ptr() as *const c_char,
+                        buf.add(at),
+                        n.len(),
+                    );
                     *buf.add(at + n.len()) = 0;
                     at += n.len() + 1;
                 }

@@ -1,1 +1,338 @@
-//! placeholder
+//! One interface of the stack: rough dielectric, rough conductor or Lambertian diffuse, with an
+//! optional normal-mapped micro-frame.
+//!
+//! Conventions (all directions in the stack frame, z up, pointing *away* from the interface):
+//! light arrives from `a` and leaves along `b`. `eval` returns the projected BSDF
+//! `fc(a -> b) = f(a -> b) |cos b|` with f the radiance BSDF of Walter et al. 2007 (the eta^2 of
+//! the side of `b` in the transmission numerator), so a light-tracing step that samples `b`
+//! given `a` has weight `fc / pdf`. With a normal map the cosine is taken in the micro-frame,
+//! and a direction whose side differs between the stack frame and the micro-frame is
+//! blocked (the BSDF is 0 there), which keeps eval, sample and pdf consistent.
+
+use glam::Vec3;
+use std::f32::consts::PI;
+
+use crate::frame::Frame;
+use crate::fresnel;
+use crate::microfacet::{reflect, refract, Ggx};
+use crate::Rgb;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Kind {
+    /// Transmissive; IORs are `eta_above` / `eta_below`.
+    Dielectric,
+    /// Opaque; `eta`, `k` relative to the IOR above.
+    Conductor { eta: Rgb, k: Rgb },
+    /// Opaque Lambertian.
+    Diffuse { albedo: Rgb },
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Interface {
+    pub kind: Kind,
+    pub ggx: Ggx,
+    pub frame: Option<Frame>,
+    pub eta_above: f32,
+    pub eta_below: f32,
+}
+
+/// A sampled direction: `weight = fc / pdf`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Scatter {
+    pub dir: Vec3,
+    pub weight: Rgb,
+    pub pdf: f32,
+}
+
+#[inline]
+fn same_side(w: Vec3, l: Vec3) -> bool {
+    w.z * l.z > 0.0
+}
+
+impl Interface {
+    pub fn is_opaque(&self) -> bool {
+        !matches!(self.kind, Kind::Dielectric)
+    }
+
+    #[inline]
+    fn local(&self, w: Vec3) -> Vec3 {
+        match &self.frame {
+            Some(f) => f.to_local(w),
+            None => w,
+        }
+    }
+
+    #[inline]
+    fn world(&self, w: Vec3) -> Vec3 {
+        match &self.frame {
+            Some(f) => f.from_local(w),
+            None => w,
+        }
+    }
+
+    /// IORs on the side of `w` and on the other side (local frame).
+    #[inline]
+    fn etas(&self, w: Vec3) -> (f32, f32) {
+        if w.z > 0.0 {
+            (self.eta_above, self.eta_below)
+        } else {
+            (self.eta_below, self.eta_above)
+        }
+    }
+
+    /// Both directions in the micro-frame, or None when a side differs between the frames.
+    #[inline]
+    fn local_pair(&self, a: Vec3, b: Vec3) -> Option<(Vec3, Vec3)> {
+        let (la, lb) = (self.local(a), self.local(b));
+        (same_side(a, la) && same_side(b, lb)).then_some((la, lb))
+    }
+
+    /// Projected BSDF fc(a -> b) = f(a -> b) |cos b|.
+    pub fn eval(&self, a: Vec3, b: Vec3) -> Rgb {
+        let Some((a, b)) = self.local_pair(a, b) else {
+            return Rgb::ZERO;
+        };
+        let f = match self.kind {
+            Kind::Dielectric => Rgb::splat(self.dielectric_f(a, b)),
+            Kind::Conductor { eta, k } => {
+                if a.z <= 0.0 || b.z <= 0.0 {
+                    return Rgb::ZERO;
+                }
+                let h = (a + b).normalize();
+                let g = self.ggx.d(h) * self.ggx.g2(a, b) / (4.0 * a.z * b.z);
+                fresnel::conductor(a.dot(h), eta, k) * g
+            }
+            Kind::Diffuse { albedo } => {
+                if a.z <= 0.0 || b.z <= 0.0 {
+                    return Rgb::ZERO;
+                }
+                albedo / PI
+            }
+        };
+        f * b.z.abs()
+    }
+
+    fn dielectric_f(&self, a: Vec3, b: Vec3) -> f32 {
+        let (eta_a, eta_b) = self.etas(a);
+        let (az, bz) = (a.z.abs(), b.z.abs());
+        if az == 0.0 || bz == 0.0 {
+            return 0.0;
+        }
+        if a.z * b.z > 0.0 {
+            let mut h = (a + b).normalize();
+            if h.z < 0.0 {
+                h = -h;
+            }
+            let (ah, bh) = (a.dot(h), b.dot(h));
+            if ah * a.z <= 0.0 || bh * b.z <= 0.0 {
+                return 0.0;
+            }
+            let f = fresnel::dielectric(ah.abs(), eta_b / eta_a);
+            f * self.ggx.d(h) * self.ggx.g2(a, b) / (4.0 * az * bz)
+        } else {
+            let Some(h) = transmission_half(a, b, eta_a, eta_b) else {
+                return 0.0;
+            };
+            let (ah, bh) = (a.dot(h), b.dot(h));
+            if ah * a.z <= 0.0 || bh * b.z <= 0.0 {
+                return 0.0;
+            }
+            let denom = eta_a * ah + eta_b * bh;
+            let f = fresnel::dielectric(ah.abs(), eta_b / eta_a);
+            eta_b * eta_b * (1.0 - f) * self.ggx.d(h) * self.ggx.g2(a, b) * (ah * bh).abs()
+                / (az * bz * denom * denom)
+        }
+    }
+
+    /// Density of `sample(a, .)` producing `b` (solid angle).
+    pub fn pdf(&self, a: Vec3, b: Vec3) -> f32 {
+        let Some((a, b)) = self.local_pair(a, b) else {
+            return 0.0;
+        };
+        match self.kind {
+            Kind::Dielectric => {
+                let (eta_a, eta_b) = self.etas(a);
+                if a.z * b.z > 0.0 {
+                    let mut h = (a + b).normalize();
+                    if h.z < 0.0 {
+                        h = -h;
+                    }
+                    let ah = a.dot(h);
+                    if ah * a.z <= 0.0 || b.dot(h) * b.z <= 0.0 {
+                        return 0.0;
+                    }
+                    let f = fresnel::dielectric(ah.abs(), eta_b / eta_a);
+                    self.ggx.d_visible(a, h) / (4.0 * ah.abs()) * f
+                } else {
+                    let Some((p, f)) = self.transmission_pdf_local(a, b) else {
+                        return 0.0;
+                    };
+                    p * (1.0 - f)
+                }
+            }
+            Kind::Conductor { .. } => {
+                if a.z <= 0.0 || b.z <= 0.0 {
+                    return 0.0;
+                }
+                let h = (a + b).normalize();
+                self.ggx.d_visible(a, h) / (4.0 * a.dot(h))
+            }
+            Kind::Diffuse { .. } => {
+                if a.z <= 0.0 || b.z <= 0.0 {
+                    0.0
+                } else {
+                    b.z / PI
+                }
+            }
+        }
+    }
+
+    /// (density of the refracted direction `b` given a visible normal sampled from `a`,
+    /// Fresnel reflectance at that normal), local frame.
+    fn transmission_pdf_local(&self, a: Vec3, b: Vec3) -> Option<(f32, f32)> {
+        let (eta_a, eta_b) = self.etas(a);
+        let h = transmission_half(a, b, eta_a, eta_b)?;
+        let (ah, bh) = (a.dot(h), b.dot(h));
+        if ah * a.z <= 0.0 || bh * b.z <= 0.0 {
+            return None;
+        }
+        let denom = eta_a * ah + eta_b * bh;
+        let jac = eta_b * eta_b * bh.abs() / (denom * denom);
+        Some((
+            self.ggx.d_visible(a, h) * jac,
+            fresnel::dielectric(ah.abs(), eta_b / eta_a),
+        ))
+    }
+
+    /// Samples `b` given light arriving from `a` (`u`: three uniforms).
+    pub fn sample(&self, a: Vec3, u: [f32; 3]) -> Option<Scatter> {
+        let la = self.local(a);
+        if !same_side(a, la) {
+            return None;
+        }
+        let (lb, weight, pdf) = match self.kind {
+            Kind::Dielectric => {
+                let (eta_a, eta_b) = self.etas(la);
+                let h = self.ggx.sample_visible(la, [u[0], u[1]]);
+                let ah = la.dot(h);
+                let f = fresnel::dielectric(ah.abs(), eta_b / eta_a);
+                if u[2] < f {
+                    let lb = reflect(la, h);
+                    if lb.z * la.z <= 0.0 {
+                        return None;
+                    }
+                    let pdf = self.ggx.d_visible(la, h) / (4.0 * ah.abs()) * f;
+                    (lb, Rgb::splat(self.ggx.g2(la, lb) / self.ggx.g1(la)), pdf)
+                } else {
+                    let lb = refract(la, h, eta_b / eta_a)?;
+                    if lb.z * la.z >= 0.0 {
+                        return None;
+                    }
+                    let (p, f) = self.transmission_pdf_local(la, lb)?;
+                    (
+                        lb,
+                        Rgb::splat(self.ggx.g2(la, lb) / self.ggx.g1(la)),
+                        p * (1.0 - f),
+                    )
+                }
+            }
+            Kind::Conductor { eta, k } => {
+                if la.z <= 0.0 {
+                    return None;
+                }
+                let h = self.ggx.sample_visible(la, [u[0], u[1]]);
+                let lb = reflect(la, h);
+                if lb.z <= 0.0 {
+                    return None;
+                }
+                let ah = la.dot(h);
+                let w = fresnel::conductor(ah, eta, k) * (self.ggx.g2(la, lb) / self.ggx.g1(la));
+                (lb, w, self.ggx.d_visible(la, h) / (4.0 * ah))
+            }
+            Kind::Diffuse { albedo } => {
+                if la.z <= 0.0 {
+                    return None;
+                }
+                let lb = cosine_hemisphere([u[0], u[1]]);
+                (lb, albedo, lb.z / PI)
+            }
+        };
+        let b = self.world(lb);
+        if !same_side(b, lb) || !(pdf > 0.0) {
+            return None;
+        }
+        Some(Scatter {
+            dir: b,
+            weight,
+            pdf,
+        })
+    }
+
+    /// Samples a transmitted direction only (dielectrics): `weight = fc / pdf` where `pdf` is the
+    /// density of this forced-transmission sampler (no 1 - F selection probability).
+    pub fn sample_transmission(&self, a: Vec3, u: [f32; 2]) -> Option<Scatter> {
+        if self.is_opaque() {
+            return None;
+        }
+        let la = self.local(a);
+        if !same_side(a, la) {
+            return None;
+        }
+        let (eta_a, eta_b) = self.etas(la);
+        let h = self.ggx.sample_visible(la, u);
+        let lb = refract(la, h, eta_b / eta_a)?;
+        if lb.z * la.z >= 0.0 {
+            return None;
+        }
+        let (pdf, f) = self.transmission_pdf_local(la, lb)?;
+        let b = self.world(lb);
+        if !same_side(b, lb) || !(pdf > 0.0) {
+            return None;
+        }
+        let w = (1.0 - f) * self.ggx.g2(la, lb) / self.ggx.g1(la);
+        Some(Scatter {
+            dir: b,
+            weight: Rgb::splat(w),
+            pdf,
+        })
+    }
+
+    /// Density of `sample_transmission(a, .)` producing `b`.
+    pub fn pdf_transmission(&self, a: Vec3, b: Vec3) -> f32 {
+        if self.is_opaque() {
+            return 0.0;
+        }
+        match self.local_pair(a, b) {
+            Some((la, lb)) if la.z * lb.z < 0.0 => {
+                self.transmission_pdf_local(la, lb).map_or(0.0, |(p, _)| p)
+            }
+            _ => 0.0,
+        }
+    }
+}
+
+/// Generalised half vector of a refraction pair, in the upper hemisphere.
+#[inline]
+fn transmission_half(a: Vec3, b: Vec3, eta_a: f32, eta_b: f32) -> Option<Vec3> {
+    let h = eta_a * a + eta_b * b;
+    let len2 = h.length_squared();
+    if !(len2 > 1e-12) {
+        return None;
+    }
+    let h = h / len2.sqrt();
+    Some(if h.z < 0.0 { -h } else { h })
+}
+
+/// Cosine-weighted direction in the upper hemisphere (concentric disk mapping).
+pub fn cosine_hemisphere(u: [f32; 2]) -> Vec3 {
+    let (x, y) = (2.0 * u[0] - 1.0, 2.0 * u[1] - 1.0);
+    let (r, phi) = if x == 0.0 && y == 0.0 {
+        (0.0, 0.0)
+    } else if x.abs() > y.abs() {
+        (x, PI / 4.0 * (y / x))
+    } else {
+        (y, PI / 2.0 - PI / 4.0 * (x / y))
+    };
+    let (dx, dy) = (r * phi.cos(), r * phi.sin());
+    Vec3::new(dx, dy, (1.0 - dx * dx - dy * dy).max(0.0).sqrt())
+}

@@ -390,7 +390,7 @@ impl Loader<'_> {
             check.texture_fn = Some(placeholder_texture);
         }
         if let Err(mut e) = crate::validate::validate(&check) {
-            let path = self.validation_path(&e, layers, &layers_path, base);
+            let path = self.validation_path(&e, &m, layers, &layers_path, base);
             if let Some(at) = locate(self.text, &path, false) {
                 (e.line, e.column) = line_column(self.text, at);
             }
@@ -403,6 +403,7 @@ impl Loader<'_> {
     fn validation_path(
         &self,
         e: &Error,
+        m: &LayeredMaterial,
         layers: &[Value],
         layers_path: &[Seg],
         base: &[Seg],
@@ -420,10 +421,33 @@ impl Loader<'_> {
         let Some(Value::Object(obj)) = layers.get(i) else {
             return path;
         };
-        if obj.contains_key("medium") {
+        let kind = m
+            .layers
+            .get(i)
+            .and_then(|l| LayeredLayerKind::from_u32(l.kind));
+        // For an RGB array, point at the first channel out of range.
+        let channel = |v: Option<&Value>, path: &mut Vec<Seg>| {
+            let (Some(Value::Array(a)), Some(kind)) = (v, kind) else {
+                return;
+            };
+            let Some(&(_, range, _)) = crate::validate::fields_of(kind)
+                .iter()
+                .find(|(f, _, _)| *f == field)
+            else {
+                return;
+            };
+            let bad = a
+                .iter()
+                .position(|x| !x.as_f64().is_some_and(|x| range.contains(x as f32)));
+            if let Some(c) = bad {
+                path.push(Seg::Index(c));
+            }
+        };
+        if let Some(Value::Object(med)) = obj.get("medium") {
             if MEDIUM_KEYS.contains(&field) {
                 path.push(Seg::Key("medium".into()));
                 path.push(Seg::Key(field.into()));
+                channel(med.get(field), &mut path);
             }
             return path;
         }
@@ -435,7 +459,10 @@ impl Loader<'_> {
                 }
             }
             "kind" => path.push(Seg::Key("interface".into())),
-            f if obj.contains_key(f) => path.push(Seg::Key(f.into())),
+            f if obj.contains_key(f) => {
+                path.push(Seg::Key(f.into()));
+                channel(obj.get(f), &mut path);
+            }
             _ => {}
         }
         path

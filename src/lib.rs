@@ -6,12 +6,15 @@
 //! Data flows one way: `ffi` (C ABI) -> `api` -> `stack` (resolved layers at one shading point)
 //! -> `estimator` -> the BSDF pieces (`microfacet`, `fresnel`, `interface`, `medium`).
 
+// `!(x > 0.0)` is deliberate throughout: it is true for NaN, which must be rejected too.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod api;
 pub mod descriptor;
 pub mod estimator;
 pub mod ffi;
-pub mod fresnel;
 pub mod frame;
+pub mod fresnel;
 pub mod interface;
 pub mod json;
 pub mod medium;

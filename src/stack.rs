@@ -1,1 +1,259 @@
-//! placeholder
+//! The stack as resolved at one shading point: textures called once per parameter, normal maps
+//! turned into micro-frames, and the exact reductions applied (null interfaces and
+//! index-matched dielectrics merge the gaps around them, empty media are dropped, nothing below
+//! the first opaque interface is kept).
+//!
+//! Indexing: interfaces `0..n` top first; gap `g` lies above interface `g` (gap 0 is the
+//! exterior above the stack, gap `n` the exterior below it). Media live in gaps.
+
+use arrayvec::ArrayVec;
+use glam::Vec3;
+
+use crate::descriptor::*;
+use crate::frame::Frame;
+use crate::interface::{Interface, Kind};
+use crate::medium::Slab;
+use crate::microfacet::Ggx;
+use crate::status::LayeredStatus;
+use crate::validate::{self, Range, MIN_ALPHA};
+use crate::Rgb;
+
+pub const MAX: usize = LAYERED_MAX_LAYERS;
+
+/// A gap between two interfaces: slabs `first..first + count`, total `thickness`, and its
+/// optical depth `tau` (sigma_t times thickness, summed over slabs).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Gap {
+    pub first: u8,
+    pub count: u8,
+    pub thickness: f32,
+    pub tau: Rgb,
+}
+
+#[derive(Clone, Debug)]
+pub struct Stack {
+    pub interfaces: ArrayVec<Interface, MAX>,
+    pub gaps: ArrayVec<Gap, { MAX + 1 }>,
+    pub slabs: ArrayVec<Slab, MAX>,
+    pub exterior_ior: f32,
+}
+
+impl Stack {
+    /// Number of interfaces.
+    #[inline]
+    pub fn n(&self) -> usize {
+        self.interfaces.len()
+    }
+
+    /// Whether light can leave through the bottom (no opaque base).
+    #[inline]
+    pub fn transmissive(&self) -> bool {
+        self.interfaces.last().is_none_or(|i| !i.is_opaque())
+    }
+
+    #[inline]
+    pub fn slabs_of(&self, g: usize) -> &[Slab] {
+        let gap = &self.gaps[g];
+        &self.slabs[gap.first as usize..(gap.first + gap.count) as usize]
+    }
+
+    /// Transmittance through all of gap `g` along `dir`.
+    #[inline]
+    pub fn gap_transmittance(&self, g: usize, dir: Vec3) -> Rgb {
+        let tau = self.gaps[g].tau;
+        if tau == Rgb::ZERO {
+            Rgb::ONE
+        } else {
+            (-tau / dir.z.abs()).exp()
+        }
+    }
+
+    /// Optical depth of gap `g` between its top and depth `z` (inside slab `slab`).
+    pub fn optical_depth_to(&self, g: usize, slab: usize, z: f32) -> Rgb {
+        let mut tau = Rgb::ZERO;
+        let mut top = 0.0;
+        for (i, s) in self.slabs_of(g).iter().enumerate() {
+            if i == slab {
+                return tau + s.sigma_t * (z - top);
+            }
+            tau += s.sigma_t * s.thickness;
+            top += s.thickness;
+        }
+        tau
+    }
+}
+
+/// Context for texture lookups at one shading point.
+struct Lookup<'a> {
+    m: &'a LayeredMaterial,
+    p: &'a LayeredShadingPoint,
+}
+
+impl Lookup<'_> {
+    fn texel(&self, texture: i32, layer: usize) -> [f32; 4] {
+        let mut out = [0.0f32; 4];
+        if let Some(f) = self.m.texture_fn {
+            let q = LayeredTextureQuery {
+                texture,
+                layer: layer as u32,
+                uv: self.p.uv,
+                position: self.p.position,
+                normal: self.p.normal,
+                tangent: self.p.tangent,
+                primitive_id: self.p.primitive_id,
+            };
+            // SAFETY: the caller promised a valid callback; out has room for 4 floats.
+            unsafe { f(self.m.texture_user, &q, out.as_mut_ptr()) };
+        }
+        out
+    }
+
+    /// Resolves an RGB parameter; texture values are clamped into `range`.
+    fn rgb(&self, p: &LayeredParam, layer: usize, range: Range) -> Result<Rgb, LayeredStatus> {
+        if p.texture == LAYERED_NO_TEXTURE {
+            return Ok(Rgb::from_array(p.value));
+        }
+        let t = self.texel(p.texture, layer);
+        if !t[..3].iter().all(|v| v.is_finite()) {
+            return Err(LayeredStatus::TextureValue);
+        }
+        Ok(Rgb::new(
+            range.clamp(t[0]),
+            range.clamp(t[1]),
+            range.clamp(t[2]),
+        ))
+    }
+
+    fn scalar(&self, p: &LayeredParam, layer: usize, range: Range) -> Result<f32, LayeredStatus> {
+        if p.texture == LAYERED_NO_TEXTURE {
+            return Ok(p.value[0]);
+        }
+        let t = self.texel(p.texture, layer)[0];
+        if !t.is_finite() {
+            return Err(LayeredStatus::TextureValue);
+        }
+        Ok(range.clamp(t))
+    }
+
+    /// The micro-frame of a normal map: zero-length normals mean "unperturbed", and normals
+    /// are tilted at most to z = 0.02 (about 88.9 degrees).
+    fn frame(&self, normal_map: i32, layer: usize) -> Result<Option<Frame>, LayeredStatus> {
+        if normal_map == LAYERED_NO_TEXTURE {
+            return Ok(None);
+        }
+        let t = self.texel(normal_map, layer);
+        let mut n = Vec3::new(t[0], t[1], t[2]);
+        if !n.is_finite() {
+            return Err(LayeredStatus::TextureValue);
+        }
+        if n.length_squared() < 1e-12 {
+            return Ok(None);
+        }
+        n = n.normalize();
+        if n.z < 0.02 {
+            let xy = Vec3::new(n.x, n.y, 0.0).normalize_or_zero() * (1.0f32 - 0.02 * 0.02).sqrt();
+            n = Vec3::new(xy.x, xy.y, 0.02);
+        }
+        Ok((n.z < 1.0 - 1e-7).then(|| Frame::from_normal(n)))
+    }
+
+    fn ggx(&self, l: &LayeredLayer, i: usize) -> Result<Ggx, LayeredStatus> {
+        let ax = self
+            .scalar(&l.alpha_u, i, validate::ALPHA_RANGE)?
+            .max(MIN_ALPHA);
+        let ay = self
+            .scalar(&l.alpha_v, i, validate::ALPHA_RANGE)?
+            .max(MIN_ALPHA);
+        Ok(Ggx::new(ax, ay))
+    }
+}
+
+/// Validates the descriptor and resolves it at `point`.
+pub fn resolve(m: &LayeredMaterial, point: &LayeredShadingPoint) -> Result<Stack, LayeredStatus> {
+    validate::validate(m).map_err(|e| e.status)?;
+    let look = Lookup { m, p: point };
+    let mut s = Stack {
+        interfaces: ArrayVec::new(),
+        gaps: ArrayVec::new(),
+        slabs: ArrayVec::new(),
+        exterior_ior: m.exterior_ior,
+    };
+    let mut gap = Gap::default();
+    let mut eta = m.exterior_ior;
+    for (i, l) in m.layers[..m.num_layers as usize].iter().enumerate() {
+        let kind = LayeredLayerKind::from_u32(l.kind).ok_or(LayeredStatus::InvalidKind)?;
+        let interface = match kind {
+            LayeredLayerKind::Null => continue,
+            LayeredLayerKind::Medium => {
+                let thickness = look.scalar(&l.thickness, i, validate::DENSITY_RANGE)?;
+                let sigma_t = look.rgb(&l.sigma_t, i, validate::DENSITY_RANGE)?;
+                let albedo = look.rgb(&l.albedo, i, validate::UNIT_RANGE)?;
+                let g = look.scalar(&l.g, i, validate::G_RANGE)?;
+                if thickness > 0.0 && sigma_t != Rgb::ZERO {
+                    s.slabs.push(Slab {
+                        thickness,
+                        sigma_t,
+                        albedo,
+                        g,
+                        scatters: albedo != Rgb::ZERO,
+                    });
+                    gap.count += 1;
+                    gap.thickness += thickness;
+                    gap.tau += sigma_t * thickness;
+                }
+                continue;
+            }
+            LayeredLayerKind::Dielectric => {
+                let ior = look.scalar(&l.ior, i, validate::IOR_RANGE)?;
+                if (ior / eta - 1.0).abs() < 1e-6 {
+                    // Index-matched: no reflection and no change of direction, i.e. null.
+                    continue;
+                }
+                let it = Interface {
+                    kind: Kind::Dielectric,
+                    ggx: look.ggx(l, i)?,
+                    frame: look.frame(l.normal_map, i)?,
+                    eta_above: eta,
+                    eta_below: ior,
+                };
+                eta = ior;
+                it
+            }
+            LayeredLayerKind::Conductor => Interface {
+                kind: Kind::Conductor {
+                    eta: look.rgb(&l.eta, i, validate::IOR_RANGE)? / eta,
+                    k: look.rgb(&l.k, i, validate::K_RANGE)? / eta,
+                },
+                ggx: look.ggx(l, i)?,
+                frame: look.frame(l.normal_map, i)?,
+                eta_above: eta,
+                eta_below: eta,
+            },
+            LayeredLayerKind::Diffuse => Interface {
+                kind: Kind::Diffuse {
+                    albedo: look.rgb(&l.albedo, i, validate::UNIT_RANGE)?,
+                },
+                ggx: Ggx::new(1.0, 1.0),
+                frame: look.frame(l.normal_map, i)?,
+                eta_above: eta,
+                eta_below: eta,
+            },
+        };
+        let opaque = interface.is_opaque();
+        s.interfaces.push(interface);
+        s.gaps.push(gap);
+        gap = Gap {
+            first: s.slabs.len() as u8,
+            ..Gap::default()
+        };
+        if opaque {
+            break;
+        }
+    }
+    s.gaps.push(gap);
+    if s.interfaces.is_empty() && s.slabs.is_empty() {
+        // Everything reduced away: an index-matched pass-through (a delta transmission).
+        return Err(LayeredStatus::Unsupported);
+    }
+    Ok(s)
+}

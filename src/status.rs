@@ -76,7 +76,9 @@ impl LayeredStatus {
             Self::TooManyLayers => c"num_layers exceeds LAYERED_MAX_LAYERS",
             Self::InvalidKind => c"a layer kind is out of range",
             Self::InvalidValue => c"a parameter is NaN, infinite or out of range",
-            Self::InvalidLayout => c"the layers do not form a stack (medium on top or at the bottom)",
+            Self::InvalidLayout => {
+                c"the layers do not form a stack (medium on top or at the bottom)"
+            }
             Self::InvalidEstimator => c"the estimator is out of range",
             Self::Unsupported => c"a feature this version does not support",
             Self::InvalidDirection => c"a direction is NaN, infinite or of zero length",
@@ -108,7 +110,12 @@ pub struct Error {
 }
 
 impl Error {
-    pub fn new(status: LayeredStatus, layer: i32, field: Option<&'static str>, message: String) -> Self {
+    pub fn new(
+        status: LayeredStatus,
+        layer: i32,
+        field: Option<&'static str>,
+        message: String,
+    ) -> Self {
         Self {
             status,
             layer,

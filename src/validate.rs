@@ -71,12 +71,36 @@ impl Range {
     }
 }
 
-pub const IOR_RANGE: Range = Range { lo: 0.0, hi: MAX_IOR, lo_open: true };
-pub const K_RANGE: Range = Range { lo: 0.0, hi: MAX_VALUE, lo_open: false };
-pub const ALPHA_RANGE: Range = Range { lo: 0.0, hi: 1.0, lo_open: false };
-pub const UNIT_RANGE: Range = Range { lo: 0.0, hi: 1.0, lo_open: false };
-pub const DENSITY_RANGE: Range = Range { lo: 0.0, hi: MAX_VALUE, lo_open: false };
-pub const G_RANGE: Range = Range { lo: -0.999, hi: 0.999, lo_open: false };
+pub const IOR_RANGE: Range = Range {
+    lo: 0.0,
+    hi: MAX_IOR,
+    lo_open: true,
+};
+pub const K_RANGE: Range = Range {
+    lo: 0.0,
+    hi: MAX_VALUE,
+    lo_open: false,
+};
+pub const ALPHA_RANGE: Range = Range {
+    lo: 0.0,
+    hi: 1.0,
+    lo_open: false,
+};
+pub const UNIT_RANGE: Range = Range {
+    lo: 0.0,
+    hi: 1.0,
+    lo_open: false,
+};
+pub const DENSITY_RANGE: Range = Range {
+    lo: 0.0,
+    hi: MAX_VALUE,
+    lo_open: false,
+};
+pub const G_RANGE: Range = Range {
+    lo: -0.999,
+    hi: 0.999,
+    lo_open: false,
+};
 
 /// The fields a layer kind reads, with their ranges and whether they are RGB.
 pub fn fields_of(kind: LayeredLayerKind) -> &'static [(&'static str, Range, bool)] {
@@ -127,7 +151,10 @@ pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
             S::StructSize,
             -1,
             "struct_size",
-            format!("struct_size is {} but this library expects {size}", m.struct_size),
+            format!(
+                "struct_size is {} but this library expects {size}",
+                m.struct_size
+            ),
         ));
     }
     if m.num_layers == 0 {
@@ -138,14 +165,27 @@ pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
             S::TooManyLayers,
             -1,
             "num_layers",
-            format!("num_layers is {} but at most {LAYERED_MAX_LAYERS} are supported", m.num_layers),
+            format!(
+                "num_layers is {} but at most {LAYERED_MAX_LAYERS} are supported",
+                m.num_layers
+            ),
         ));
     }
     if LayeredEstimator::from_u32(m.estimator).is_none() {
-        return Err(err(S::InvalidEstimator, -1, "estimator", format!("unknown estimator {}", m.estimator)));
+        return Err(err(
+            S::InvalidEstimator,
+            -1,
+            "estimator",
+            format!("unknown estimator {}", m.estimator),
+        ));
     }
     if m.flags != 0 {
-        return Err(err(S::Unsupported, -1, "flags", format!("reserved flags {:#x} set", m.flags)));
+        return Err(err(
+            S::Unsupported,
+            -1,
+            "flags",
+            format!("reserved flags {:#x} set", m.flags),
+        ));
     }
     if !IOR_RANGE.contains(m.exterior_ior) {
         return Err(err(
@@ -160,14 +200,24 @@ pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
     for (i, layer) in layers.iter().enumerate() {
         let li = i as i32;
         let Some(kind) = LayeredLayerKind::from_u32(layer.kind) else {
-            return Err(err(S::InvalidKind, li, "kind", format!("unknown layer kind {}", layer.kind)));
+            return Err(err(
+                S::InvalidKind,
+                li,
+                "kind",
+                format!("unknown layer kind {}", layer.kind),
+            ));
         };
         kinds[i] = kind;
         for &(field, range, rgb) in fields_of(kind) {
             let p = param(layer, field);
             if p.texture != LAYERED_NO_TEXTURE {
                 if p.texture < 0 {
-                    return Err(err(S::InvalidValue, li, field, format!("texture id {} is negative", p.texture)));
+                    return Err(err(
+                        S::InvalidValue,
+                        li,
+                        field,
+                        format!("texture id {} is negative", p.texture),
+                    ));
                 }
                 if m.texture_fn.is_none() {
                     return Err(err(
@@ -206,10 +256,20 @@ pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
         ) && layer.normal_map != LAYERED_NO_TEXTURE
         {
             if layer.normal_map < 0 {
-                return Err(err(S::InvalidValue, li, "normal_map", format!("texture id {} is negative", layer.normal_map)));
+                return Err(err(
+                    S::InvalidValue,
+                    li,
+                    "normal_map",
+                    format!("texture id {} is negative", layer.normal_map),
+                ));
             }
             if m.texture_fn.is_none() {
-                return Err(err(S::TextureMissing, li, "normal_map", "names a texture but texture_fn is NULL".into()));
+                return Err(err(
+                    S::TextureMissing,
+                    li,
+                    "normal_map",
+                    "names a texture but texture_fn is NULL".into(),
+                ));
             }
         }
     }
@@ -229,7 +289,12 @@ pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
         ));
     }
     if reached.iter().all(|k| *k == LayeredLayerKind::Null) {
-        return Err(err(S::InvalidLayout, -1, "layers", "the stack has no interface or medium that scatters".into()));
+        return Err(err(
+            S::InvalidLayout,
+            -1,
+            "layers",
+            "the stack has no interface or medium that scatters".into(),
+        ));
     }
     Ok(())
 }

@@ -1,1 +1,85 @@
-//! placeholder
+//! Estimators of the layered BSDF over a resolved `Stack`.
+//!
+//! A stack reduced to a single interface with no media is evaluated in closed form (the
+//! analytic microfacet or Lambertian BSDF, exact sampling and density); everything else goes
+//! to the chosen Monte Carlo estimator.
+
+pub mod pdf;
+pub mod unidirectional;
+
+use glam::Vec3;
+
+use crate::interface::Interface;
+use crate::rng::Sampler;
+use crate::stack::Stack;
+use crate::Rgb;
+use unidirectional::PathStats;
+
+/// The single interface a stack reduces to, if it does.
+#[inline]
+pub fn single_interface(stack: &Stack) -> Option<&Interface> {
+    (stack.n() == 1 && stack.slabs.is_empty()).then(|| &stack.interfaces[0])
+}
+
+/// Mean of `samples` estimates of f(wi, wo) (without the cosine), with per-channel standard
+/// error and statistics.
+pub fn eval(
+    stack: &Stack,
+    wi: Vec3,
+    wo: Vec3,
+    samples: u32,
+    rng: &mut Sampler,
+) -> (Rgb, Rgb, PathStats, u32) {
+    let mut stats = PathStats::default();
+    if let Some(it) = single_interface(stack) {
+        return (it.eval(wi, wo) / wo.z.abs(), Rgb::ZERO, stats, 0);
+    }
+    let (mut sum, mut sum2, mut caps) = (Rgb::ZERO, Rgb::ZERO, 0);
+    for _ in 0..samples {
+        let mut s = PathStats::default();
+        let f = unidirectional::eval_path(stack, wi, wo, rng, &mut s);
+        sum += f;
+        sum2 += f * f;
+        stats.vertices += s.vertices;
+        caps += s.cap_hit as u32;
+    }
+    let n = samples as f32;
+    let mean = sum / n;
+    let err = if samples > 1 {
+        ((sum2 / n - mean * mean).max(Rgb::ZERO) / (n - 1.0)).sqrt()
+    } else {
+        Rgb::ZERO
+    };
+    (mean, err, stats, caps)
+}
+
+/// A sampled direction and its weight f |cos| / p, or None (absorbed).
+pub fn sample(
+    stack: &Stack,
+    wi: Vec3,
+    rng: &mut Sampler,
+    stats: &mut PathStats,
+) -> Option<(Vec3, Rgb)> {
+    if let Some(it) = single_interface(stack) {
+        let s = it.sample(wi, rng.next3())?;
+        return Some((s.dir, s.weight));
+    }
+    unidirectional::sample_path(stack, wi, rng, stats)
+}
+
+/// The MIS density of `sample` at `wo`.
+pub fn pdf(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
+    if let Some(it) = single_interface(stack) {
+        return it.pdf(wi, wo);
+    }
+    if wi.z > 0.0 {
+        pdf::approximate_pdf(stack, wi, wo)
+    } else if stack.transmissive() {
+        // Light from below: the same mixture with both directions mirrored (an approximation
+        // of the upside-down stack, still normalised).
+        let m = Vec3::new(1.0, 1.0, -1.0);
+        pdf::approximate_pdf(stack, wi * m, wo * m)
+    } else {
+        0.0
+    }
+}

@@ -1,0 +1,434 @@
+//! The paper's estimator (Gamboa et al. 2020, section 4), for any number of layers.
+//!
+//! **eval** traces one light path from `wi` through the stack (importance sampling at every
+//! vertex, Russian roulette instead of a depth cap) and connects every vertex to the exit along
+//! `wo` by next-event estimation. The connections reuse one *chain* of directions sampled from
+//! the exit side, `u_k` in the gap `k` gaps away from the exit, each refracted through the next
+//! interface by visible-normal sampling (`u_0 = wo`). With `A_0 = 1/|cos wo|` and
+//!
+//! `A_k = A_{k-1} T_{k-1}(u_{k-1}) fc(u_k -> u_{k-1}) / p(u_k)`
+//!
+//! (`T` the transmittance of a whole gap, `fc = f |cos|` the projected interface BSDF), a vertex
+//! with throughput `beta` adds
+//! * in a medium of gap `k`: `beta * phase(u_k) * T(z -> exit side of the gap, u_k) * A_k`;
+//! * on an interface seen from the exit side (a reflection into `u_k`):
+//!   `beta * fc(-> u_k) * T_k(u_k) * A_k * w_A`;
+//! * on an interface seen from the other side (a transmission into `u_k`): the same with `w_B`.
+//!
+//! The paper's rule against double counting says a transmission connection is not made when
+//! the chain already accounts for that path. We generalise it with MIS for the
+//! interface-interface case the paper mentions: a reflection vertex followed by a straight
+//! crossing of the gap can be connected by the chain direction (`w_A`) or by its own sampled
+//! direction and a transmission connection at the next interface (`w_B`); the balance heuristic
+//! weighs the chain's density against the reflection's. A transmission connection right after
+//! the entry has no competitor (`w_B = 1`); after any other vertex it is not made (`w_B = 0`).
+//! Medium vertices use the chain only (the paper's choice).
+//!
+//! **sample** is the plain random walk from `wi`; its throughput is the sample weight.
+
+use arrayvec::ArrayVec;
+use glam::Vec3;
+
+use crate::interface::Interface;
+use crate::medium::{phase, sample_hg, Flight};
+use crate::rng::Sampler;
+use crate::stack::{Stack, MAX};
+use crate::Rgb;
+
+/// Safety cap on vertices per path; Russian roulette ends paths long before it.
+pub const PATH_CAP: u32 = 1 << 16;
+
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PathStats {
+    pub vertices: u64,
+    pub cap_hit: bool,
+}
+
+/// Where a walk is inside a gap: slab index (may be -1 or `count` at the boundaries), depth
+/// `z` from the top of the gap and the depth of the top of the current slab.
+#[derive(Clone, Copy, Debug)]
+struct Pos {
+    gap: usize,
+    slab: i32,
+    z: f32,
+    slab_top: f32,
+}
+
+enum Event {
+    Scatter,
+    /// Reached the top (`up`) or bottom boundary of the gap.
+    Boundary {
+        up: bool,
+    },
+}
+
+impl Pos {
+    fn enter(stack: &Stack, gap: usize, from_top: bool) -> Pos {
+        let g = &stack.gaps[gap];
+        if from_top {
+            Pos {
+                gap,
+                slab: 0,
+                z: 0.0,
+                slab_top: 0.0,
+            }
+        } else {
+            let last = g.count as i32 - 1;
+            let top = if last >= 0 {
+                g.thickness - stack.slabs_of(gap)[last as usize].thickness
+            } else {
+                0.0
+            };
+            Pos {
+                gap,
+                slab: last,
+                z: g.thickness,
+                slab_top: top,
+            }
+        }
+    }
+
+    /// Free flight along `dir` from the current position, slab by slab.
+    fn fly(&mut self, stack: &Stack, dir: Vec3, beta: &mut Rgb, rng: &mut Sampler) -> Event {
+        let slabs = stack.slabs_of(self.gap);
+        let up = dir.z > 0.0;
+        let cos = dir.z.abs();
+        loop {
+            if self.slab < 0 || self.slab >= slabs.len() as i32 {
+                return Event::Boundary { up };
+            }
+            let s = &slabs[self.slab as usize];
+            let depth = if up {
+                self.z - self.slab_top
+            } else {
+                self.slab_top + s.thickness - self.z
+            };
+            let len = depth.max(0.0) / cos;
+            match s.fly(len, *beta, rng.next2()) {
+                Flight::Scatter { t, weight } => {
+                    *beta *= weight;
+                    let dz = (t * cos).min(depth);
+                    self.z += if up { -dz } else { dz };
+                    return Event::Scatter;
+                }
+                Flight::Pass { weight } => {
+                    *beta *= weight;
+                    if up {
+                        self.slab -= 1;
+                        if self.slab >= 0 {
+                            self.slab_top -= slabs[self.slab as usize].thickness;
+                        }
+                        self.z = self.slab_top
+                            + if self.slab >= 0 {
+                                slabs[self.slab as usize].thickness
+                            } else {
+                                0.0
+                            };
+                    } else {
+                        self.slab_top += s.thickness;
+                        self.slab += 1;
+                        self.z = self.slab_top;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Russian roulette on the throughput; false ends the path.
+#[inline]
+fn roulette(beta: &mut Rgb, rng: &mut Sampler) -> bool {
+    let q = beta.max_element();
+    if !(q > 0.0) || !q.is_finite() {
+        return false;
+    }
+    if q < 1.0 {
+        if rng.uniform() >= q {
+            return false;
+        }
+        *beta /= q;
+    }
+    true
+}
+
+/// The exit side, and the index arithmetic that follows from it.
+#[derive(Clone, Copy)]
+struct Exit {
+    top: bool,
+    n: usize,
+}
+
+impl Exit {
+    /// Chain index (gaps away from the exit gap) of gap `g`.
+    #[inline]
+    fn k(&self, g: usize) -> usize {
+        if self.top {
+            g
+        } else {
+            self.n - g
+        }
+    }
+    /// Gap on the exit side of interface `j`.
+    #[inline]
+    fn exit_gap(&self, j: usize) -> usize {
+        if self.top {
+            j
+        } else {
+            j + 1
+        }
+    }
+    /// Interface on the exit side of the gap with chain index `k >= 1`.
+    #[inline]
+    fn interface_of(&self, k: usize) -> usize {
+        if self.top {
+            k - 1
+        } else {
+            self.n - k
+        }
+    }
+    #[inline]
+    fn towards(&self, w: Vec3) -> bool {
+        (w.z > 0.0) == self.top
+    }
+}
+
+#[derive(Clone, Copy)]
+struct Link {
+    u: Vec3,
+    a: Rgb,
+    pdf: f32,
+}
+
+/// The chain of directions from the exit, extended lazily as the walk goes deeper.
+struct Chain {
+    links: ArrayVec<Link, { MAX + 1 }>,
+    rng: Sampler,
+}
+
+impl Chain {
+    fn new(wo: Vec3, seed: u64) -> Chain {
+        let mut links = ArrayVec::new();
+        links.push(Link {
+            u: wo,
+            a: Rgb::splat(1.0 / wo.z.abs()),
+            pdf: 0.0,
+        });
+        Chain {
+            links,
+            rng: Sampler::new(seed),
+        }
+    }
+
+    /// Link `k`, or None when the chain is broken above it (total internal reflection).
+    fn get(&mut self, stack: &Stack, exit: Exit, k: usize) -> Option<Link> {
+        while self.links.len() <= k {
+            let k1 = self.links.len();
+            let prev = *self.links.last()?;
+            if prev.a == Rgb::ZERO {
+                return None;
+            }
+            let it = &stack.interfaces[exit.interface_of(k1)];
+            let gap_prev = if exit.top {
+                k1 - 1
+            } else {
+                stack.n() - (k1 - 1)
+            };
+            // The sampled direction points away from the interface into the deeper gap; the link
+            // stores the direction light travels there, towards the exit.
+            let link = match it.sample_transmission(prev.u, self.rng.next2()) {
+                Some(s) => {
+                    let fc = it.eval(s.dir, prev.u);
+                    let a = prev.a * stack.gap_transmittance(gap_prev, prev.u) * fc / s.pdf;
+                    Link {
+                        u: -s.dir,
+                        a,
+                        pdf: s.pdf,
+                    }
+                }
+                None => Link {
+                    u: prev.u,
+                    a: Rgb::ZERO,
+                    pdf: 0.0,
+                },
+            };
+            self.links.push(link);
+        }
+        let l = self.links[k];
+        (l.a != Rgb::ZERO).then_some(l)
+    }
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Prev {
+    Entry,
+    /// A reflection on the exit side of an interface, with the density of its sampled direction.
+    ExitReflection(f32),
+    Other,
+}
+
+#[inline]
+fn balance(a: f32, b: f32) -> f32 {
+    if a + b > 0.0 {
+        a / (a + b)
+    } else {
+        0.0
+    }
+}
+
+/// Light arriving at the interface `j` along `dir`: `(index, from above)`. None = leaves.
+#[inline]
+fn boundary_interface(stack: &Stack, gap: usize, up: bool) -> Option<(usize, bool)> {
+    if up {
+        (gap > 0).then(|| (gap - 1, false))
+    } else {
+        (gap < stack.n()).then_some((gap, true))
+    }
+}
+
+/// Whether a reflection at interface `j` seen from `above` leaves the stack at once.
+#[inline]
+fn outermost(stack: &Stack, j: usize, above: bool) -> bool {
+    if above {
+        j == 0 && stack.gaps[0].count == 0
+    } else {
+        j + 1 == stack.n() && stack.gaps[stack.n()].count == 0
+    }
+}
+
+/// Entry position and direction of light arriving from `wi`.
+fn entry(stack: &Stack, wi: Vec3) -> Pos {
+    if wi.z > 0.0 {
+        Pos::enter(stack, 0, true)
+    } else {
+        Pos::enter(stack, stack.n(), false)
+    }
+}
+
+/// One path of the estimator of f(wi, wo) (without the cosine). Directions are unit vectors
+/// in the stack frame, off the horizon.
+pub fn eval_path(
+    stack: &Stack,
+    wi: Vec3,
+    wo: Vec3,
+    rng: &mut Sampler,
+    stats: &mut PathStats,
+) -> Rgb {
+    let exit = Exit {
+        top: wo.z > 0.0,
+        n: stack.n(),
+    };
+    let mut chain = Chain::new(wo, rng.next_u64());
+    let mut f = Rgb::ZERO;
+    let mut beta = Rgb::ONE;
+    let mut dir = -wi;
+    let mut pos = entry(stack, wi);
+    let mut prev = Prev::Entry;
+    for _ in 0..PATH_CAP {
+        match pos.fly(stack, dir, &mut beta, rng) {
+            Event::Scatter => {
+                stats.vertices += 1;
+                let slab = &stack.slabs_of(pos.gap)[pos.slab as usize];
+                if let Some(l) = chain.get(stack, exit, exit.k(pos.gap)) {
+                    let tau_above = stack.optical_depth_to(pos.gap, pos.slab as usize, pos.z);
+                    let tau = if exit.top {
+                        tau_above
+                    } else {
+                        stack.gaps[pos.gap].tau - tau_above
+                    };
+                    let t = (-tau / l.u.z.abs()).exp();
+                    f += beta * phase(-dir, l.u, slab.g) * t * l.a;
+                }
+                dir = sample_hg(dir, slab.g, rng.next2());
+                prev = Prev::Other;
+            }
+            Event::Boundary { up } => {
+                let Some((j, above)) = boundary_interface(stack, pos.gap, up) else {
+                    return f;
+                };
+                stats.vertices += 1;
+                let it: &Interface = &stack.interfaces[j];
+                let a = -dir;
+                let from_exit_side = exit.towards(a);
+                let eg = exit.exit_gap(j);
+                if let Some(l) = chain.get(stack, exit, exit.k(eg)) {
+                    let w = if from_exit_side {
+                        if exit.k(eg) == 0 {
+                            1.0
+                        } else {
+                            balance(l.pdf, it.pdf(a, l.u))
+                        }
+                    } else {
+                        match prev {
+                            Prev::Entry => 1.0,
+                            Prev::ExitReflection(p) => balance(p, it.pdf_transmission(l.u, a)),
+                            Prev::Other => 0.0,
+                        }
+                    };
+                    if w > 0.0 {
+                        f += beta * it.eval(a, l.u) * stack.gap_transmittance(eg, l.u) * l.a * w;
+                    }
+                }
+                let s = if outermost(stack, j, above) {
+                    it.sample_transmission(a, rng.next2())
+                } else {
+                    it.sample(a, rng.next3())
+                };
+                let Some(s) = s else {
+                    return f;
+                };
+                beta *= s.weight;
+                let reflected = (s.dir.z > 0.0) == (a.z > 0.0);
+                prev = if reflected && from_exit_side {
+                    Prev::ExitReflection(s.pdf)
+                } else {
+                    Prev::Other
+                };
+                dir = s.dir;
+                let gap = if dir.z > 0.0 { j } else { j + 1 };
+                pos = Pos::enter(stack, gap, dir.z < 0.0);
+            }
+        }
+        if !roulette(&mut beta, rng) {
+            return f;
+        }
+    }
+    stats.cap_hit = true;
+    f
+}
+
+/// A sampled outgoing direction with weight f |cos wo| / p from the path throughput.
+pub fn sample_path(
+    stack: &Stack,
+    wi: Vec3,
+    rng: &mut Sampler,
+    stats: &mut PathStats,
+) -> Option<(Vec3, Rgb)> {
+    let mut beta = Rgb::ONE;
+    let mut dir = -wi;
+    let mut pos = entry(stack, wi);
+    for _ in 0..PATH_CAP {
+        match pos.fly(stack, dir, &mut beta, rng) {
+            Event::Scatter => {
+                stats.vertices += 1;
+                let slab = &stack.slabs_of(pos.gap)[pos.slab as usize];
+                dir = sample_hg(dir, slab.g, rng.next2());
+            }
+            Event::Boundary { up } => {
+                let Some((j, _)) = boundary_interface(stack, pos.gap, up) else {
+                    return (beta != Rgb::ZERO).then_some((dir, beta));
+                };
+                stats.vertices += 1;
+                let s = stack.interfaces[j].sample(-dir, rng.next3())?;
+                beta *= s.weight;
+                dir = s.dir;
+                let gap = if dir.z > 0.0 { j } else { j + 1 };
+                pos = Pos::enter(stack, gap, dir.z < 0.0);
+            }
+        }
+        if !roulette(&mut beta, rng) {
+            return None;
+        }
+    }
+    stats.cap_hit = true;
+    None
+}

@@ -507,14 +507,14 @@ fn out_of_range_values_name_layer_and_field() {
             LayeredStatus::InvalidValue,
             1,
             "k",
-            "[1, -1",
+            "-1, 1]",
         ),
         (
             "{\"layers\": [\n  {\"interface\": \"diffuse\", \"albedo\": [0.5, 0.5, 1.5]}\n]}",
             LayeredStatus::InvalidValue,
             0,
             "albedo",
-            "[0.5",
+            "1.5]",
         ),
         (
             "{\"layers\": [\n  {\"interface\": \"dielectric\", \"ior\": 1.5, \"alpha\": 0.1},\n  {\"medium\": {\"thickness\": 1, \"sigma_t\": 1, \"albedo\": 1, \"g\": 1.0}},\n  {\"interface\": \"diffuse\", \"albedo\": 1}\n]}",

@@ -315,7 +315,7 @@ LayeredStatus layered_pdf(const LayeredMaterial *material,
                           uint64_t seed,
                           float *out_pdf);
 
-// Parses a JSON material (the format of README.md) into `*out` (initialised and validated).
+// Parses a JSON material (the format of README.md and `src/json.rs`) into `*out` (initialised and validated).
 // With `name == NULL` the document is one material; otherwise `materials[name]` is read from
 // a document `{"materials": {...}}`. On failure nothing is written to `out` and `error` (if
 // not NULL) names the line, layer and field.

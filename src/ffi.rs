@@ -244,7 +244,7 @@ unsafe fn json_text<'a>(json: *const c_char, len: usize) -> Option<&'a [u8]> {
     }
 }
 
-/// Parses a JSON material (the format of README.md) into `*out` (initialised and validated).
+/// Parses a JSON material (the format of README.md and `src/json.rs`) into `*out` (initialised and validated).
 /// With `name == NULL` the document is one material; otherwise `materials[name]` is read from
 /// a document `{"materials": {...}}`. On failure nothing is written to `out` and `error` (if
 /// not NULL) names the line, layer and field.

@@ -32,6 +32,9 @@ const FIELDS: &[(&str, &CStr)] = &[
     ("sigma_t", c"sigma_t"),
     ("g", c"g"),
     ("layers", c"layers"),
+    ("alpha", c"alpha"),
+    ("medium", c"medium"),
+    ("materials", c"materials"),
 ];
 
 /// Static C string for a field name used in an `Error` (NULL if unknown).

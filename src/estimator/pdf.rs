@@ -12,6 +12,8 @@
 //! * for stacks that transmit: the same two lobes mirrored below the surface, weighted by a
 //!   crude estimate of the transmitted fraction.
 //!
+//! For opaque stacks the mass below the horizon is folded back up.
+//!
 //! It approximates the shape of the exit distribution, not its details; it is exact for a
 //! single interface (handled by the closed form before we get here).
 
@@ -48,8 +50,21 @@ fn cosine_lobe(wo: Vec3, upper: bool) -> f32 {
 }
 
 /// Approximate density of `sample(wi)` at `wo`, with `wi` above the surface (the caller
-/// mirrors the stack's frame for light from below).
+/// mirrors the stack's frame for light from below). For an opaque stack the lobes' mass below
+/// the horizon is folded back up (the density of "mirror a sample that went below"), so the
+/// density integrates to 1 over the upper hemisphere, where all samples lie.
 pub fn approximate_pdf(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
+    if stack.transmissive() {
+        return mixture(stack, wi, wo);
+    }
+    if wo.z <= 0.0 {
+        return 0.0;
+    }
+    mixture(stack, wi, wo) + mixture(stack, wi, Vec3::new(wo.x, wo.y, -wo.z))
+}
+
+/// The mixture of lobes, a normalised density over the whole sphere.
+fn mixture(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
     let n = stack.n();
     let top_exposed = stack.gaps[0].count == 0 && n > 0;
     let mut eta = stack.exterior_ior;

@@ -1,0 +1,354 @@
+//! Physics checks that need no reference: energy conservation, reciprocity, sample against
+//! eval, PDF normalisation, two descriptions of one stack. Fixed seeds; tolerances are
+//! multiples of the estimated standard error, so a failure means bias, not bad luck.
+
+#![allow(clippy::needless_range_loop)]
+
+mod common;
+
+use common::*;
+use layered::api;
+use layered::*;
+use std::f64::consts::PI;
+
+#[test]
+fn white_furnace_coated_diffuse() {
+    // Non-absorbing, nearly smooth coat over a white Lambertian base: all light comes back.
+    let m = coated_diffuse(0.01, 1.0);
+    for theta in [0.0, 45.0, 75.0] {
+        let (r, t) = albedo(&m, dir(theta, 30.0), 40_000, 1);
+        let (rm, se) = (r.mean(), r.se());
+        assert_close(
+            &format!("albedo at {theta} deg"),
+            rm,
+            [1.0; 3],
+            se,
+            4.0,
+            0.01,
+        );
+        assert_eq!(t.mean(), [0.0; 3]);
+    }
+}
+
+#[test]
+fn white_furnace_scattering_slab_reflect_plus_transmit() {
+    // Smooth-ish dielectric slab holding a dense non-absorbing medium, air on both sides.
+    let m = material(&[
+        LayeredLayer::dielectric(1.5, 0.01),
+        LayeredLayer::medium(1.0, [2.0, 2.0, 2.0], [1.0; 3], 0.5),
+        LayeredLayer::dielectric(1.0, 0.01),
+    ]);
+    for theta in [10.0, 60.0] {
+        let (r, t) = albedo(&m, dir(theta, 0.0), 40_000, 2);
+        let total: V3 = std::array::from_fn(|c| r.mean()[c] + t.mean()[c]);
+        let se: V3 = std::array::from_fn(|c| (r.se()[c].powi(2) + t.se()[c].powi(2)).sqrt());
+        assert!(
+            r.mean()[0] > 0.1 && t.mean()[0] > 0.1,
+            "both sides carry energy"
+        );
+        assert_close(
+            &format!("R + T at {theta} deg"),
+            total,
+            [1.0; 3],
+            se,
+            4.0,
+            0.01,
+        );
+    }
+}
+
+#[test]
+fn dense_white_medium_loses_no_energy_to_a_depth_cap() {
+    // Optical depth 20 at albedo 1: paths need hundreds of bounces. A depth cap would lose
+    // energy; Russian roulette must not.
+    let m = material(&[
+        LayeredLayer::dielectric(1.5, 0.01),
+        LayeredLayer::medium(1.0, [20.0; 3], [1.0; 3], 0.0),
+        LayeredLayer::diffuse([1.0; 3]),
+    ]);
+    let (r, _) = albedo(&m, dir(30.0, 0.0), 20_000, 3);
+    assert_close("dense slab albedo", r.mean(), [1.0; 3], r.se(), 4.0, 0.015);
+    let (_, stats) = api::eval(&m, &point(), dir(30.0, 0.0), dir(50.0, 120.0), 4, 2000).unwrap();
+    assert_eq!(stats.cap_hits, 0);
+    assert!(
+        stats.vertices > 2000 * 20,
+        "paths are long: {} vertices",
+        stats.vertices
+    );
+}
+
+/// Bins of the sphere in (cos theta, phi) for the histogram test.
+const NT: usize = 6;
+const NP: usize = 4;
+
+fn bin_of(w: [f32; 3]) -> usize {
+    let ct = (w[2] as f64).clamp(-1.0, 1.0);
+    let it = (((ct + 1.0) / 2.0 * (2 * NT) as f64) as usize).min(2 * NT - 1);
+    let phi = (w[1] as f64).atan2(w[0] as f64).rem_euclid(2.0 * PI);
+    let ip = ((phi / (2.0 * PI) * NP as f64) as usize).min(NP - 1);
+    it * NP + ip
+}
+
+fn sample_matches_eval(name: &str, m: &LayeredMaterial, wi: [f32; 3]) {
+    let nbins = 2 * NT * NP;
+    // Weighted histogram of layered_sample.
+    let ns = 200_000u64;
+    let mut h = vec![Acc::default(); nbins];
+    for i in 0..ns {
+        let s = api::sample(m, &point(), wi, 77_000_000 + i).unwrap();
+        let b = if s.flags != 0 {
+            Some(bin_of(s.wo))
+        } else {
+            None
+        };
+        for (k, acc) in h.iter_mut().enumerate() {
+            acc.add(if Some(k) == b { s.weight } else { [0.0; 3] });
+        }
+    }
+    // Integral of eval * |cos| over each bin, by uniform sampling inside the bin.
+    let per_bin = 4000u64;
+    let mut rng = layered::rng::Sampler::new(99);
+    for k in 0..nbins {
+        let (it, ip) = (k / NP, k % NP);
+        let (c0, c1) = (
+            -1.0 + 2.0 * it as f64 / (2 * NT) as f64,
+            -1.0 + 2.0 * (it + 1) as f64 / (2 * NT) as f64,
+        );
+        let (p0, p1) = (
+            2.0 * PI * ip as f64 / NP as f64,
+            2.0 * PI * (ip + 1) as f64 / NP as f64,
+        );
+        let area = (c1 - c0) * (p1 - p0);
+        let mut acc = Acc::default();
+        for j in 0..per_bin {
+            let u = rng.next2();
+            let ct = c0 + (c1 - c0) * u[0] as f64;
+            let phi = p0 + (p1 - p0) * u[1] as f64;
+            let st = (1.0 - ct * ct).max(0.0).sqrt();
+            let wo = [(st * phi.cos()) as f32, (st * phi.sin()) as f32, ct as f32];
+            let (f, _) =
+                api::eval(m, &point(), wi, wo, 5_000_000 + k as u64 * per_bin + j, 1).unwrap();
+            acc.add_scaled(f, area * ct.abs());
+        }
+        let se: V3 = std::array::from_fn(|c| (h[k].se()[c].powi(2) + acc.se()[c].powi(2)).sqrt());
+        assert_close(
+            &format!("{name}: bin {k} (theta {it}, phi {ip})"),
+            h[k].mean(),
+            acc.mean(),
+            se,
+            4.5,
+            2e-4,
+        );
+    }
+}
+
+#[test]
+fn sample_matches_eval_coated_diffuse() {
+    sample_matches_eval("coated diffuse", &coated_diffuse(0.2, 0.8), dir(40.0, 10.0));
+}
+
+#[test]
+fn sample_matches_eval_coated_conductor() {
+    sample_matches_eval("coated conductor", &coated_conductor(), dir(30.0, 200.0));
+}
+
+#[test]
+fn sample_matches_eval_three_interfaces() {
+    sample_matches_eval("three interfaces", &three_interfaces(), dir(55.0, 80.0));
+}
+
+#[test]
+fn sample_matches_eval_transmissive_slab_both_sides() {
+    sample_matches_eval("slab from above", &transmissive_slab(), dir(35.0, 0.0));
+    sample_matches_eval("slab from below", &transmissive_slab(), [0.3, -0.2, -0.9]);
+}
+
+/// Integral of layered_pdf over the sphere, jittered-stratified on a fine (cos theta, phi) grid
+/// (unbiased even for lobes narrower than a cell).
+fn pdf_integral(m: &LayeredMaterial, wi: [f32; 3]) -> f64 {
+    let (nt, np) = (2000usize, 1000usize);
+    let mut rng = layered::rng::Sampler::new(17);
+    let mut sum = 0.0;
+    for i in 0..nt {
+        for j in 0..np {
+            let u = rng.next2();
+            let ct = -1.0 + 2.0 * (i as f64 + u[0] as f64) / nt as f64;
+            let st = (1.0 - ct * ct).max(0.0).sqrt();
+            let phi = 2.0 * PI * (j as f64 + u[1] as f64) / np as f64;
+            let wo = [(st * phi.cos()) as f32, (st * phi.sin()) as f32, ct as f32];
+            sum += api::pdf(m, &point(), wi, wo, 0).unwrap() as f64;
+        }
+    }
+    sum * 4.0 * PI / (nt * np) as f64
+}
+
+#[test]
+fn pdf_integrates_to_one() {
+    let cases = [
+        ("coated diffuse", coated_diffuse(0.1, 0.8)),
+        ("smooth coated diffuse", coated_diffuse(0.02, 0.8)),
+        ("coated conductor", coated_conductor()),
+        ("three interfaces", three_interfaces()),
+        ("slab", transmissive_slab()),
+    ];
+    for (name, m) in &cases {
+        for theta in [0.0, 50.0, 80.0] {
+            let i = pdf_integral(m, dir(theta, 15.0));
+            assert!(
+                (i - 1.0).abs() < 0.05,
+                "{name} at {theta} deg: pdf integrates to {i}"
+            );
+        }
+    }
+}
+
+#[test]
+fn pdf_positive_where_f_positive() {
+    let mut rng = layered::rng::Sampler::new(5);
+    for m in [
+        coated_diffuse(0.1, 0.8),
+        coated_conductor(),
+        three_interfaces(),
+        transmissive_slab(),
+    ] {
+        for k in 0..3000 {
+            let a = rng.next3();
+            let b = rng.next3();
+            let wi = [a[0] - 0.5, a[1] - 0.5, a[2] * 1.2 - 0.2];
+            let wo = [b[0] - 0.5, b[1] - 0.5, b[2] * 1.2 - 0.2];
+            let (f, _) = api::eval(&m, &point(), wi, wo, k, 4).unwrap();
+            let p = api::pdf(&m, &point(), wi, wo, k).unwrap();
+            assert!(p.is_finite() && p >= 0.0);
+            if f.iter().any(|&x| x > 0.0) {
+                assert!(p > 0.0, "pdf 0 where f = {f:?} (wi {wi:?}, wo {wo:?})");
+            }
+        }
+    }
+}
+
+#[test]
+fn reflection_is_reciprocal() {
+    let pairs = [
+        (dir(20.0, 0.0), dir(60.0, 140.0)),
+        (dir(70.0, 30.0), dir(10.0, 250.0)),
+    ];
+    for (name, m) in [
+        ("coated diffuse", coated_diffuse(0.15, 0.8)),
+        ("coated conductor", coated_conductor()),
+        ("three interfaces", three_interfaces()),
+    ] {
+        for (k, (a, b)) in pairs.iter().enumerate() {
+            let (f1, e1) = eval_mean(&m, *a, *b, 100_000, 10 + k as u64);
+            let (f2, e2) = eval_mean(&m, *b, *a, 100_000, 20 + k as u64);
+            let se: V3 = std::array::from_fn(|c| (e1[c] * e1[c] + e2[c] * e2[c]).sqrt());
+            assert_close(&format!("{name} pair {k}"), f1, f2, se, 4.0, 1e-5);
+        }
+    }
+}
+
+#[test]
+fn transmission_obeys_its_reciprocity_rule() {
+    // f(wi -> wo) / eta(wo)^2 = f(wo -> wi) / eta(wi)^2, exterior 1 above and 1.5 below.
+    let m = transmissive_slab();
+    let a = dir(30.0, 10.0);
+    let b = [0.2, -0.3, -0.85];
+    let (f1, e1) = eval_mean(&m, a, b, 150_000, 30);
+    let (f2, e2) = eval_mean(&m, b, a, 150_000, 31);
+    let s1 = f1.map(|x| x / (1.5 * 1.5));
+    let se: V3 = std::array::from_fn(|c| ((e1[c] / 2.25).powi(2) + e2[c] * e2[c]).sqrt());
+    assert!(f1[0] > 0.0 && f2[0] > 0.0);
+    assert_close("BTDF reciprocity", s1, f2, se, 4.0, 1e-6);
+}
+
+#[test]
+fn deep_stack_agrees_with_itself_written_with_null_interfaces() {
+    // Eight interfaces with media; the second version splits every medium in two halves with
+    // a null interface between them (different slabs, same physics).
+    let mut a = Vec::new();
+    let mut b = Vec::new();
+    for i in 0..7 {
+        let ior = if i % 2 == 0 { 1.6 } else { 1.4 };
+        let d = LayeredLayer::dielectric(ior, 0.15 + 0.02 * i as f32);
+        let med = |t: f32| LayeredLayer::medium(t, [0.4, 0.5, 0.6], [0.9, 0.8, 0.7], 0.2);
+        a.extend([d, med(0.4)]);
+        b.extend([d, med(0.2), LayeredLayer::null(), med(0.2)]);
+    }
+    a.push(LayeredLayer::diffuse([0.9, 0.5, 0.2]));
+    b.push(LayeredLayer::diffuse([0.9, 0.5, 0.2]));
+    let (ma, mb) = (material(&a), material(&b));
+    assert!(mb.num_layers > 20);
+    let (wi, wo) = (dir(25.0, 0.0), dir(45.0, 170.0));
+    let (fa, ea) = eval_mean(&ma, wi, wo, 60_000, 40);
+    let (fb, eb) = eval_mean(&mb, wi, wo, 60_000, 41);
+    let se: V3 = std::array::from_fn(|c| (ea[c] * ea[c] + eb[c] * eb[c]).sqrt());
+    assert_close("deep stack vs null-split", fa, fb, se, 4.0, 1e-6);
+    // The deepest layer matters: a black base changes the result (no silently ignored layers).
+    let mut dark = a.clone();
+    *dark.last_mut().unwrap() = LayeredLayer::diffuse([0.0; 3]);
+    let (fd, _) = eval_mean(&material(&dark), wi, wo, 60_000, 42);
+    assert!(
+        fa[0] > fd[0] + 10.0 * ea[0],
+        "base albedo must change f: {} vs {}",
+        fa[0],
+        fd[0]
+    );
+    // Two estimators on the deep stack: sample() albedo vs the integral of eval.
+    let (r, _) = albedo(&ma, wi, 60_000, 43);
+    let mut acc = Acc::default();
+    let mut rng = layered::rng::Sampler::new(44);
+    for k in 0..60_000u64 {
+        let u = rng.next2();
+        let ct = u[0] as f64;
+        let phi = 2.0 * PI * u[1] as f64;
+        let st = (1.0 - ct * ct).sqrt();
+        let wo = [(st * phi.cos()) as f32, (st * phi.sin()) as f32, ct as f32];
+        let (f, _) = api::eval(&ma, &point(), wi, wo, 900_000 + k, 1).unwrap();
+        acc.add_scaled(f, 2.0 * PI * ct);
+    }
+    let se: V3 = std::array::from_fn(|c| (r.se()[c].powi(2) + acc.se()[c].powi(2)).sqrt());
+    assert_close(
+        "deep stack albedo: sample vs eval",
+        r.mean(),
+        acc.mean(),
+        se,
+        4.0,
+        1e-4,
+    );
+}
+
+#[test]
+fn chromatic_sigma_t_is_unbiased() {
+    // RGB sigma_t = (0.3, 1, 3) must give, per channel, what grey media give.
+    let layers = |s: [f32; 3]| {
+        material(&[
+            LayeredLayer::dielectric(1.5, 0.2),
+            LayeredLayer::medium(1.0, s, [0.8; 3], 0.3),
+            LayeredLayer::diffuse([0.7; 3]),
+        ])
+    };
+    let rgb = layers([0.3, 1.0, 3.0]);
+    let (wi, wo) = (dir(30.0, 0.0), dir(50.0, 150.0));
+    let (f, e) = eval_mean(&rgb, wi, wo, 100_000, 50);
+    let (r, _) = albedo(&rgb, wi, 100_000, 51);
+    for (c, s) in [0.3f32, 1.0, 3.0].into_iter().enumerate() {
+        let grey = layers([s; 3]);
+        let (fg, eg) = eval_mean(&grey, wi, wo, 100_000, 52 + c as u64);
+        let d = (f[c] - fg[c]).abs();
+        let tol = 4.0 * (e[c] * e[c] + eg[c] * eg[c]).sqrt();
+        assert!(
+            d <= tol,
+            "eval channel {c}: rgb {} vs grey {} (tol {tol})",
+            f[c],
+            fg[c]
+        );
+        let (rg, _) = albedo(&grey, wi, 100_000, 60 + c as u64);
+        let d = (r.mean()[c] - rg.mean()[c]).abs();
+        let tol = 4.0 * (r.se()[c].powi(2) + rg.se()[0].powi(2)).sqrt();
+        assert!(
+            d <= tol,
+            "albedo channel {c}: rgb {} vs grey {} (tol {tol})",
+            r.mean()[c],
+            rg.mean()[c]
+        );
+    }
+}

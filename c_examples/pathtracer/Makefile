@@ -21,6 +21,12 @@ BUILD   ?= build
 OPT     := -O2 -g
 endif
 
+ifneq ($(MAKECMDGOALS),clean)
+ifeq ($(wildcard $(LAYERED_LIB_DIR)/liblayered.a),)
+$(error missing $(LAYERED_LIB_DIR)/liblayered.a: run 'cargo build --release' in $(abspath $(ROOT)) first)
+endif
+endif
+
 LIBS    := $(LAYERED_LIB_DIR)/liblayered.a -lembree3 -lpthread -ldl -lm -lrt -lutil -lgcc_s
 SRCS    := main.c obj.c materials.c render.c image.c
 OBJS    := $(SRCS:%.c=$(BUILD)/%.o) $(BUILD)/stb_impl.o
@@ -39,9 +45,6 @@ $(BUILD)/stb_impl.o: stb_impl.c | $(BUILD)
 
 $(BUILD):
 	mkdir -p $@
-
-$(LAYERED_LIB_DIR)/liblayered.a:
-	@echo "missing $@: run 'cargo build --release' in $(abspath $(ROOT)) first" >&2; exit 1
 
 clean:
 	rm -rf build build-san

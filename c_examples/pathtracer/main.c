@@ -119,6 +119,12 @@ int main(int argc, char **argv) {
             else return die("unexpected argument '%s' (see --help)", a);
             continue;
         }
+        static const char *const valued[] = {"--spp", "--time", "--width", "--height", "--seed",
+                                             "--threads", "--estimator", "--out", "--reference",
+                                             "--camera", "--env", "--exposure", "--max-depth"};
+        int known = 0;
+        for (size_t k = 0; k < sizeof valued / sizeof valued[0]; k++) known |= strcmp(a, valued[k]) == 0;
+        if (!known) return die("unknown option '%s' (see --help)", a);
         if (!v) return die("option %s needs a value (see --help)", a);
         i++;
         if (strcmp(a, "--spp") == 0) {

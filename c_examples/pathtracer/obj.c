@@ -206,7 +206,7 @@ static int parse_mtl(Scene *s, const char *path, char *err, size_t errlen) {
     int cur = -1, rc = 0;
     char *tok[MAX_TOKENS];
     char *line = text;
-    while (rc == 0 && line && *line) {
+    while (rc == 0 && line && line < text + len) {
         char *nl = strchr(line, '\n');
         if (nl) *nl = '\0';
         c.line++;
@@ -325,7 +325,7 @@ int scene_load_obj(Scene *s, const char *path, char *err, size_t errlen) {
     char *tok[MAX_TOKENS];
     int32_t fv[MAX_TOKENS][3];
     char *line = text;
-    while (rc == 0 && line && *line) {
+    while (rc == 0 && line && line < text + len) {
         char *nl = strchr(line, '\n');
         if (nl) *nl = '\0';
         c.line++;

@@ -429,9 +429,9 @@ static void progress(const Options *o, double frac, double elapsed, double sampl
     double rate = elapsed > 0 ? samples / elapsed : 0;
     double eta = frac > 0 ? elapsed * (1.0 - frac) / frac : 0;
     int tty = isatty(2);
-    if (!tty && !final) {
+    if (!tty) {
         int dec = (int)(frac * 10.0);
-        if (dec == last_decile) return;
+        if (dec == last_decile) return; /* not a terminal: one line per 10% */
         last_decile = dec;
     }
     char bar[31];

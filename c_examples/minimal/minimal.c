@@ -1,0 +1,107 @@
+/* minimal.c: the smallest complete use of liblayered from C.
+ *
+ * It describes a two-layer material (a rough clear coat over a diffuse base, with nothing in
+ * between), then asks the library the three questions a path tracer asks at every hit:
+ *
+ *   layered_eval    what is the BSDF value f(wi, wo)?                (light sampling)
+ *   layered_sample  pick an outgoing direction, and its weight f|cos|/p (BSDF sampling)
+ *   layered_pdf     what is the density of sampling wo from wi?       (MIS weights)
+ *
+ * Build and run (after `cargo build --release` at the repository root):
+ *
+ *   make -C c_examples/minimal run
+ */
+#include <math.h>
+#include <stdio.h>
+
+#include "layered.h" /* the whole API: one header, generated from the Rust sources */
+
+/* Every call returns a status; a real renderer would count failures, this program just stops. */
+static int check(LayeredStatus st, const char *what) {
+    if (st != LAYERED_STATUS_OK) {
+        fprintf(stderr, "%s failed: %s\n", what, layered_status_str(st));
+        return 1;
+    }
+    return 0;
+}
+
+int main(void) {
+    /* 1. The material descriptor is a plain struct. layered_material_init() fills the defaults
+     *    (and `struct_size`, which lets the library detect a header/library mismatch): exterior
+     *    IOR 1, the unidirectional estimator, no layers, no textures. */
+    LayeredMaterial mat;
+    layered_material_init(&mat);
+
+    /* 2. Layers are listed top first. Layer 0: a rough dielectric interface, i.e. a clear coat.
+     *    `ior` is the IOR of what lies *below* the interface. Every parameter is a LayeredParam:
+     *    a constant `value` (RGB, scalars use value[0]) or a texture id resolved by a callback;
+     *    LAYERED_NO_TEXTURE means "use the constant". layered_material_init() already set every
+     *    `texture` field to LAYERED_NO_TEXTURE, so here we only write values. */
+    mat.num_layers = 2;
+    LayeredLayer *coat = &mat.layers[0];
+    coat->kind = LAYERED_LAYER_KIND_DIELECTRIC;
+    coat->ior.value[0] = 1.5f;
+    coat->alpha_u.value[0] = 0.1f; /* GGX roughness along the tangent (x)... */
+    coat->alpha_v.value[0] = 0.1f; /* ...and along the bitangent (y) */
+
+    /* Layer 1: the opaque base, a Lambertian reflector with an RGB albedo. (A medium layer
+     * between the two -- LAYERED_LAYER_KIND_MEDIUM with thickness, sigma_t, albedo, g -- would
+     * tint the coat; two interfaces in a row mean an infinitely thin gap.) */
+    LayeredLayer *base = &mat.layers[1];
+    base->kind = LAYERED_LAYER_KIND_DIFFUSE;
+    base->albedo.value[0] = 0.8f;
+    base->albedo.value[1] = 0.3f;
+    base->albedo.value[2] = 0.1f;
+
+    /* 3. Validate once, when the material is created; the hot calls below assume a valid
+     *    material. On failure LayeredError says which layer and field are wrong. */
+    LayeredError err;
+    if (layered_validate(&mat, &err) != LAYERED_STATUS_OK) {
+        fprintf(stderr, "invalid material: layer %d: %s\n", (int)err.layer, err.message);
+        return 1;
+    }
+
+    /* 4. Directions live in the local shading frame: z is the shading normal, x the tangent.
+     *    wi points towards the light, wo towards the viewer, both away from the surface; they
+     *    need not be normalised. The shading point (uv, position, frame) is only forwarded to
+     *    texture callbacks, so NULL is fine for an untextured material. */
+    const float wi[3] = {0.5f, 0.0f, 0.866f};  /* light 30 degrees from the normal */
+    const float wo[3] = {-0.3f, 0.2f, 0.93f}; /* viewer near the mirror direction */
+
+    /* eval: f(wi, wo) WITHOUT the cosine. It is a one-path Monte Carlo estimate: unbiased,
+     * noisy, and deterministic for a given seed. Renderers pass a different seed per call (a hash
+     * of pixel, sample, bounce); layered_eval_ex averages several paths and reports the error. */
+    float f[3];
+    if (check(layered_eval(&mat, NULL, wi, wo, 1, f), "layered_eval")) return 1;
+    printf("eval   f(wi, wo)          = (%.4f, %.4f, %.4f)  [1 path]\n", f[0], f[1], f[2]);
+
+    LayeredEvalStats stats;
+    if (check(layered_eval_ex(&mat, NULL, wi, wo, 2, 4096, f, &stats), "layered_eval_ex")) return 1;
+    printf("eval   f(wi, wo)          = (%.4f, %.4f, %.4f)  [%u paths, std error %.4f]\n", f[0],
+           f[1], f[2], stats.paths, stats.std_error[0]);
+
+    /* sample: continue a path arriving from wi. `weight` = f |cos wo| / p is the factor to
+     * multiply the path throughput by; `pdf` is the density to use in MIS weights; flags == 0
+     * means the walk inside the layers was absorbed (the path ends). */
+    LayeredSample s;
+    if (check(layered_sample(&mat, NULL, wi, 3, &s), "layered_sample")) return 1;
+    if (s.flags == 0) {
+        printf("sample absorbed\n");
+    } else {
+        printf("sample wo = (%.4f, %.4f, %.4f)  weight = (%.4f, %.4f, %.4f)  pdf = %.4f  %s\n",
+               s.wo[0], s.wo[1], s.wo[2], s.weight[0], s.weight[1], s.weight[2], s.pdf,
+               (s.flags & LAYERED_SAMPLE_REFLECTION) ? "reflection" : "transmission");
+    }
+
+    /* pdf: the density (per solid angle) with which layered_sample would pick wo from wi. For
+     * light samples the path tracer combines it with the light's density (power heuristic). */
+    float pdf;
+    if (check(layered_pdf(&mat, NULL, wi, wo, 4, &pdf), "layered_pdf")) return 1;
+    printf("pdf    p(wo | wi)         = %.4f\n", pdf);
+
+    /* A back-side query (the viewer below the surface) is not an error: f is simply 0. */
+    const float below[3] = {0.0f, 0.0f, -1.0f};
+    if (check(layered_eval(&mat, NULL, wi, below, 5, f), "layered_eval")) return 1;
+    printf("eval   back side          = (%.4f, %.4f, %.4f)\n", f[0], f[1], f[2]);
+    return 0;
+}

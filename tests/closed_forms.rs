@@ -3,6 +3,8 @@
 //! formula f = (1-F(i))(1-F(o)) rho / (pi eta^2 (1 - rho r)), r the internal diffuse
 //! reflectance of the coat.
 
+#![allow(clippy::needless_range_loop)]
+
 mod common;
 
 use common::*;

@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# Installs the Debian packages the C host, the C examples and their tests need, when missing:
+# Embree 3, stb, a C/C++ toolchain and make. Uses sudo when not root.
+set -euo pipefail
+missing=()
+for pkg in libembree-dev libstb-dev make gcc g++; do
+    if ! dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed"; then
+        missing+=("$pkg")
+    fi
+done
+((${#missing[@]})) || exit 0
+sudo=""
+[ "$(id -u)" -eq 0 ] || sudo="sudo"
+echo "deps.sh: installing ${missing[*]}" >&2
+export DEBIAN_FRONTEND=noninteractive
+# apt-get update only when the package lists do not know the packages yet.
+if ! $sudo apt-get install -y --no-install-recommends "${missing[@]}"; then
+    $sudo apt-get update
+    $sudo apt-get install -y --no-install-recommends "${missing[@]}"
+fi

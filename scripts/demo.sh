@@ -4,29 +4,12 @@
 #
 #   scripts/demo.sh [extra pathtracer options, e.g. --spp 16 --width 320 --height 240]
 #
-# On Debian, installs the packages the host needs when they are missing: libembree-dev
-# (Embree 3), libstb-dev (stb_image), make and a C compiler. Uses sudo when not root.
+# On Debian, scripts/deps.sh first installs the packages the host needs when they are missing:
+# libembree-dev (Embree 3), libstb-dev (stb_image), make and a C/C++ compiler.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-missing=()
-for pkg in libembree-dev libstb-dev make gcc; do
-    if ! dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed"; then
-        missing+=("$pkg")
-    fi
-done
-if ((${#missing[@]})); then
-    sudo=""
-    [ "$(id -u)" -eq 0 ] || sudo="sudo"
-    echo "demo.sh: installing ${missing[*]}" >&2
-    export DEBIAN_FRONTEND=noninteractive
-    # apt-get update only when the package lists do not know the packages yet.
-    if ! $sudo apt-get install -y --no-install-recommends "${missing[@]}"; then
-        $sudo apt-get update
-        $sudo apt-get install -y --no-install-recommends "${missing[@]}"
-    fi
-fi
-
+scripts/deps.sh
 cargo build --release
 make -C c_examples/pathtracer
 mkdir -p out

@@ -94,7 +94,7 @@ int main(int argc, char **argv) {
     long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
     o.threads = ncpu > 0 ? (int)ncpu : 1;
     const char *out = "out/render", *reference = NULL, *obj = NULL, *json = NULL;
-    int have_camera = 0, spp_given = 0;
+    int have_camera = 0, spp_given = 0, estimator = -1;
     float exposure = 0.0f, cam[7], env[3];
     Scene scene;
     memset(&scene, 0, sizeof scene);
@@ -152,6 +152,7 @@ int main(int argc, char **argv) {
         } else if (strcmp(a, "--estimator") == 0) {
             if (strcmp(v, "unidirectional") != 0)
                 return die("--estimator: unknown estimator '%s' (this version has: unidirectional)", v);
+            estimator = LAYERED_ESTIMATOR_UNIDIRECTIONAL;
         } else if (strcmp(a, "--out") == 0) {
             out = v;
         } else if (strcmp(a, "--reference") == 0) {
@@ -188,7 +189,10 @@ int main(int argc, char **argv) {
         scene_free(&scene);
         return die("%s", err);
     }
-    /* Every stack must pass the library's validation before rendering. */
+    /* --estimator overrides the materials' own choice; then every stack must pass the library's
+     * validation before rendering. */
+    for (size_t i = 0; i < scene.nmats && estimator >= 0; i++)
+        scene.mats[i].layered.estimator = (uint32_t)estimator;
     for (size_t i = 0; i < scene.nmats && !o.lambert; i++) {
         LayeredError e;
         memset(&e, 0, sizeof e);

@@ -71,7 +71,7 @@ def textures():
     n = 128
 
     # Wood: planks along u, grain rings, seams between planks. Albedo (sRGB) and normal map.
-    planks = 4
+    planks = 8
     plank_tone = [0.8 + 0.4 * rng.random() for _ in range(planks)]
     plank_off = [rng.random() * 10 for _ in range(planks)]
     grain_noise = smooth_noise_1d(n, rng, 3)
@@ -85,7 +85,7 @@ def textures():
             ring = 0.5 + 0.5 * ring
             t = plank_tone[p] * (0.75 + 0.25 * ring ** 3)
             seam = 1.0 if (fy < 0.03 or fy > 0.97) else 0.0
-            r, g, b = 0.55 * t, 0.33 * t, 0.17 * t
+            r, g, b = 0.78 * t, 0.5 * t, 0.28 * t
             if seam:
                 r, g, b = r * 0.35, g * 0.35, b * 0.35
             arow.append((r, g, b))

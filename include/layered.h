@@ -15,11 +15,19 @@
 // Version of the descriptor layout, also encoded in `layered_version()`.
 #define LAYERED_ABI_VERSION 1
 
-// `LayeredSample::flags`: the sampled direction lies above the surface (z > 0).
+// `LayeredMaterial::flags`: an opaque stack looks the same from below as from above (thin
+// shells). Without it an opaque stack is black from below. Transmissive stacks ignore it.
+#define LAYERED_FLAG_TWO_SIDED 1
+
+// `LayeredSample::flags`: the sampled direction lies on the side of `wi` (reflection).
 #define LAYERED_SAMPLE_REFLECTION 1
 
-// `LayeredSample::flags`: the sampled direction lies below the surface (z < 0).
+// `LayeredSample::flags`: the sampled direction lies on the other side (transmission).
 #define LAYERED_SAMPLE_TRANSMISSION 2
+
+// `LayeredSample::flags`: the sample lies on a delta lobe (every event on its path was a
+// smooth interface): `weight` is the lobe's whole contribution, `pdf` is 0, skip MIS.
+#define LAYERED_SAMPLE_DELTA 4
 
 // `LayeredSample::flags`: the walk hit the safety cap on path length (energy was lost).
 #define LAYERED_SAMPLE_CAP_HIT 8
@@ -185,7 +193,7 @@ typedef struct {
   float exterior_ior;
   // A `LayeredEstimator`.
   uint32_t estimator;
-  // Reserved, must be 0.
+  // `LAYERED_FLAG_*` bits; the others are reserved and must be 0.
   uint32_t flags;
   LayeredTextureFn texture_fn;
   void *texture_user;

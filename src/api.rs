@@ -25,6 +25,18 @@ fn usable(stack: &Stack, w: Vec3) -> bool {
     w.z > 0.0 || (w.z < 0.0 && stack.transmissive())
 }
 
+const MIRROR: Vec3 = Vec3::new(1.0, 1.0, -1.0);
+
+/// Two-sided opaque stacks see light from below as if it came from above: returns the factor
+/// that maps the query's directions to the stack's (and back).
+fn side(m: &LayeredMaterial, stack: &Stack, wi: Vec3) -> Vec3 {
+    if m.flags & LAYERED_FLAG_TWO_SIDED != 0 && !stack.transmissive() && wi.z < 0.0 {
+        MIRROR
+    } else {
+        Vec3::ONE
+    }
+}
+
 pub fn eval(
     m: &LayeredMaterial,
     p: &LayeredShadingPoint,
@@ -38,6 +50,8 @@ pub fn eval(
     }
     let (wi, wo) = (direction(wi)?, direction(wo)?);
     let stack = stack::resolve(m, p)?;
+    let k = side(m, &stack, wi);
+    let (wi, wo) = (wi * k, wo * k);
     let mut out = LayeredEvalStats {
         paths: samples,
         ..Default::default()
@@ -61,13 +75,15 @@ pub fn sample(
 ) -> Result<LayeredSample, LayeredStatus> {
     let wi = direction(wi)?;
     let stack = stack::resolve(m, p)?;
+    let k = side(m, &stack, wi);
+    let wi = wi * k;
     let none = LayeredSample::default();
     if !usable(&stack, wi) {
         return Ok(none);
     }
     let mut rng = Sampler::new(seed);
     let mut stats = PathStats::default();
-    let Some((wo, weight)) = estimator::sample(&stack, wi, &mut rng, &mut stats) else {
+    let Some((wo, weight, delta)) = estimator::sample(&stack, wi, &mut rng, &mut stats) else {
         return Ok(LayeredSample {
             flags: if stats.cap_hit {
                 LAYERED_SAMPLE_CAP_HIT
@@ -81,16 +97,27 @@ pub fn sample(
     if wo.z == 0.0 || weight == Rgb::ZERO {
         return Ok(none);
     }
-    let side = if wo.z > 0.0 {
+    // Reflection or transmission relative to the side light came from.
+    let mut flags = if (wo.z > 0.0) == (wi.z > 0.0) {
         LAYERED_SAMPLE_REFLECTION
     } else {
         LAYERED_SAMPLE_TRANSMISSION
     };
+    if delta {
+        flags |= LAYERED_SAMPLE_DELTA;
+    }
+    if stats.cap_hit {
+        flags |= LAYERED_SAMPLE_CAP_HIT;
+    }
     Ok(LayeredSample {
-        wo: wo.to_array(),
+        wo: (wo * k).to_array(),
         weight: weight.to_array(),
-        pdf: estimator::pdf(&stack, wi, wo),
-        flags: side,
+        pdf: if delta {
+            0.0
+        } else {
+            estimator::pdf(&stack, wi, wo)
+        },
+        flags,
     })
 }
 
@@ -103,6 +130,8 @@ pub fn pdf(
 ) -> Result<f32, LayeredStatus> {
     let (wi, wo) = (direction(wi)?, direction(wo)?);
     let stack = stack::resolve(m, p)?;
+    let k = side(m, &stack, wi);
+    let (wi, wo) = (wi * k, wo * k);
     if !usable(&stack, wi) || !usable(&stack, wo) {
         return Ok(0.0);
     }

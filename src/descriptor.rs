@@ -42,6 +42,10 @@ impl LayeredLayerKind {
     }
 }
 
+/// `LayeredMaterial::flags`: an opaque stack looks the same from below as from above (thin
+/// shells). Without it an opaque stack is black from below. Transmissive stacks ignore it.
+pub const LAYERED_FLAG_TWO_SIDED: u32 = 1;
+
 /// Which estimator evaluates the material (`LayeredMaterial::estimator`).
 #[repr(u32)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -146,7 +150,7 @@ pub struct LayeredMaterial {
     pub exterior_ior: f32,
     /// A `LayeredEstimator`.
     pub estimator: u32,
-    /// Reserved, must be 0.
+    /// `LAYERED_FLAG_*` bits; the others are reserved and must be 0.
     pub flags: u32,
     pub texture_fn: LayeredTextureFn,
     pub texture_user: *mut c_void,
@@ -168,10 +172,13 @@ pub struct LayeredShadingPoint {
     pub primitive_id: u32,
 }
 
-/// `LayeredSample::flags`: the sampled direction lies above the surface (z > 0).
+/// `LayeredSample::flags`: the sampled direction lies on the side of `wi` (reflection).
 pub const LAYERED_SAMPLE_REFLECTION: u32 = 1;
-/// `LayeredSample::flags`: the sampled direction lies below the surface (z < 0).
+/// `LayeredSample::flags`: the sampled direction lies on the other side (transmission).
 pub const LAYERED_SAMPLE_TRANSMISSION: u32 = 2;
+/// `LayeredSample::flags`: the sample lies on a delta lobe (every event on its path was a
+/// smooth interface): `weight` is the lobe's whole contribution, `pdf` is 0, skip MIS.
+pub const LAYERED_SAMPLE_DELTA: u32 = 4;
 /// `LayeredSample::flags`: the walk hit the safety cap on path length (energy was lost).
 pub const LAYERED_SAMPLE_CAP_HIT: u32 = 8;
 

@@ -31,16 +31,38 @@ pub enum Kind {
 pub struct Interface {
     pub kind: Kind,
     pub ggx: Ggx,
+    /// Exactly smooth (alpha = 0): the BSDF is a sum of delta lobes; `eval` and `pdf` return
+    /// 0 (the non-delta part) and sampling is deterministic up to the Fresnel choice. A null
+    /// interface is a smooth dielectric between equal IORs (no reflection, no refraction).
+    pub smooth: bool,
     pub frame: Option<Frame>,
     pub eta_above: f32,
     pub eta_below: f32,
 }
 
-/// A sampled direction: `weight = fc / pdf`.
+/// A sampled direction: `weight = fc / pdf`. Delta lobes have `pdf = inf` and `weight` the
+/// lobe's energy over its selection probability.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Scatter {
     pub dir: Vec3,
     pub weight: Rgb,
+    pub pdf: f32,
+}
+
+impl Scatter {
+    #[inline]
+    pub fn is_delta(&self) -> bool {
+        self.pdf == f32::INFINITY
+    }
+}
+
+/// One step of the next-event chain: `dir` is the sampled direction on the far side,
+/// `ratio = fc(dir -> u) / pdf` the reverse projected BSDF over the density, `pdf` the density
+/// (infinite for a smooth interface).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ChainStep {
+    pub dir: Vec3,
+    pub ratio: Rgb,
     pub pdf: f32,
 }
 
@@ -87,8 +109,11 @@ impl Interface {
         (same_side(a, la) && same_side(b, lb)).then_some((la, lb))
     }
 
-    /// Projected BSDF fc(a -> b) = f(a -> b) |cos b|.
+    /// Projected BSDF fc(a -> b) = f(a -> b) |cos b| (non-delta part).
     pub fn eval(&self, a: Vec3, b: Vec3) -> Rgb {
+        if self.smooth {
+            return Rgb::ZERO;
+        }
         let Some((a, b)) = self.local_pair(a, b) else {
             return Rgb::ZERO;
         };
@@ -144,8 +169,11 @@ impl Interface {
         }
     }
 
-    /// Density of `sample(a, .)` producing `b` (solid angle).
+    /// Density of `sample(a, .)` producing `b` (solid angle; non-delta part).
     pub fn pdf(&self, a: Vec3, b: Vec3) -> f32 {
+        if self.smooth {
+            return 0.0;
+        }
         let Some((a, b)) = self.local_pair(a, b) else {
             return 0.0;
         };
@@ -209,6 +237,9 @@ impl Interface {
         let la = self.local(a);
         if !same_side(a, la) {
             return None;
+        }
+        if self.smooth {
+            return self.sample_smooth(la, u[2], false);
         }
         let (lb, weight, pdf) = match self.kind {
             Kind::Dielectric => {
@@ -278,6 +309,9 @@ impl Interface {
         if !same_side(a, la) {
             return None;
         }
+        if self.smooth {
+            return self.sample_smooth(la, 1.0, true);
+        }
         let (eta_a, eta_b) = self.etas(la);
         let h = self.ggx.sample_visible(la, u);
         let lb = refract(la, h, eta_b / eta_a)?;
@@ -297,9 +331,60 @@ impl Interface {
         })
     }
 
-    /// Density of `sample_transmission(a, .)` producing `b`.
+    /// The delta lobes (local `la`): reflection with probability F (`forced_t`: never, and the
+    /// weight carries 1 - F instead).
+    fn sample_smooth(&self, la: Vec3, u: f32, forced_t: bool) -> Option<Scatter> {
+        let mirror = Vec3::new(-la.x, -la.y, la.z);
+        let (lb, weight) = match self.kind {
+            Kind::Dielectric => {
+                let (eta_a, eta_b) = self.etas(la);
+                let f = fresnel::dielectric(la.z.abs(), eta_b / eta_a);
+                if forced_t {
+                    (refract(la, Vec3::Z, eta_b / eta_a)?, Rgb::splat(1.0 - f))
+                } else if u < f {
+                    (mirror, Rgb::ONE)
+                } else {
+                    (refract(la, Vec3::Z, eta_b / eta_a)?, Rgb::ONE)
+                }
+            }
+            Kind::Conductor { eta, k } if la.z > 0.0 && !forced_t => {
+                (mirror, fresnel::conductor(la.z, eta, k))
+            }
+            _ => return None,
+        };
+        let b = self.world(lb);
+        (same_side(b, lb) && lb.z != 0.0).then_some(Scatter {
+            dir: b,
+            weight,
+            pdf: f32::INFINITY,
+        })
+    }
+
+    /// A step of the next-event chain: given the direction `u` light leaves along (pointing away
+    /// on its side), samples where it came from on the other side by refracting `u`.
+    pub fn chain_step(&self, u: Vec3, r: [f32; 2]) -> Option<ChainStep> {
+        let s = self.sample_transmission(u, r)?;
+        if !s.is_delta() {
+            return Some(ChainStep {
+                dir: s.dir,
+                ratio: self.eval(s.dir, u) / s.pdf,
+                pdf: s.pdf,
+            });
+        }
+        // Smooth: fc(b -> u) / p = (1 - F) (eta_u / eta_b)^2 |cos u| / |cos b| (micro-frame).
+        let (lu, lb) = (self.local(u), self.local(s.dir));
+        let (eta_u, eta_b) = self.etas(lu);
+        let k = (eta_u / eta_b).powi(2) * lu.z.abs() / lb.z.abs();
+        Some(ChainStep {
+            dir: s.dir,
+            ratio: s.weight * k,
+            pdf: f32::INFINITY,
+        })
+    }
+
+    /// Density of `sample_transmission(a, .)` producing `b` (0 for smooth interfaces).
     pub fn pdf_transmission(&self, a: Vec3, b: Vec3) -> f32 {
-        if self.is_opaque() {
+        if self.is_opaque() || self.smooth {
             return 0.0;
         }
         match self.local_pair(a, b) {

@@ -36,6 +36,8 @@ pub struct Stack {
     pub gaps: ArrayVec<Gap, { MAX + 1 }>,
     pub slabs: ArrayVec<Slab, MAX>,
     pub exterior_ior: f32,
+    /// Whether a single-interface stack may be evaluated in closed form (an exact reduction).
+    pub closed_form: bool,
 }
 
 impl Stack {
@@ -157,19 +159,61 @@ impl Lookup<'_> {
         Ok((n.z < 1.0 - 1e-7).then(|| Frame::from_normal(n)))
     }
 
-    fn ggx(&self, l: &LayeredLayer, i: usize) -> Result<Ggx, LayeredStatus> {
-        let ax = self
-            .scalar(&l.alpha_u, i, validate::ALPHA_RANGE)?
-            .max(MIN_ALPHA);
-        let ay = self
-            .scalar(&l.alpha_v, i, validate::ALPHA_RANGE)?
-            .max(MIN_ALPHA);
-        Ok(Ggx::new(ax, ay))
+    /// GGX roughness, or None for an exactly smooth interface (both alphas 0). A single zero
+    /// alpha of an anisotropic pair is raised to the minimum.
+    fn ggx(&self, l: &LayeredLayer, i: usize) -> Result<Option<Ggx>, LayeredStatus> {
+        let ax = self.scalar(&l.alpha_u, i, validate::ALPHA_RANGE)?;
+        let ay = self.scalar(&l.alpha_v, i, validate::ALPHA_RANGE)?;
+        if ax == 0.0 && ay == 0.0 {
+            return Ok(None);
+        }
+        Ok(Some(Ggx::new(ax.max(MIN_ALPHA), ay.max(MIN_ALPHA))))
     }
 }
 
-/// Validates the descriptor and resolves it at `point`.
+/// Whether to apply the exact reductions (always, except to test and time them).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reduce {
+    All,
+    /// Keep null interfaces as pass-through interfaces and empty media as slabs, and never use
+    /// the single-interface closed form.
+    Nothing,
+}
+
+/// What resolution did to a layer, for `layered describe`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Note {
+    /// Layer `layer` is a null interface (or a dielectric index-matched to the layer above):
+    /// the gaps around it were merged.
+    Merged { layer: usize },
+    /// Layer `layer` is a medium with zero thickness or zero sigma_t: removed.
+    EmptyMedium { layer: usize },
+    /// Layers from `layer` on lie below an opaque interface: never reached, dropped.
+    BelowOpaque { layer: usize },
+    /// Layer `layer` became interface `index` with IOR `above` over `below`.
+    Interface {
+        layer: usize,
+        index: usize,
+        above: f32,
+        below: f32,
+        smooth: bool,
+    },
+    /// Layer `layer` became a slab of gap `gap`.
+    Medium { layer: usize, gap: usize },
+}
+
+/// Validates the descriptor and resolves it at `point`, with every exact reduction.
 pub fn resolve(m: &LayeredMaterial, point: &LayeredShadingPoint) -> Result<Stack, LayeredStatus> {
+    resolve_with(m, point, Reduce::All, &mut |_| {})
+}
+
+/// Validates and resolves, reporting what happened to each layer to `note`.
+pub fn resolve_with(
+    m: &LayeredMaterial,
+    point: &LayeredShadingPoint,
+    reduce: Reduce,
+    note: &mut impl FnMut(Note),
+) -> Result<Stack, LayeredStatus> {
     validate::validate(m).map_err(|e| e.status)?;
     let look = Lookup { m, p: point };
     let mut s = Stack {
@@ -177,68 +221,109 @@ pub fn resolve(m: &LayeredMaterial, point: &LayeredShadingPoint) -> Result<Stack
         gaps: ArrayVec::new(),
         slabs: ArrayVec::new(),
         exterior_ior: m.exterior_ior,
+        closed_form: reduce == Reduce::All,
     };
     let mut gap = Gap::default();
     let mut eta = m.exterior_ior;
-    for (i, l) in m.layers[..m.num_layers as usize].iter().enumerate() {
+    let layers = &m.layers[..m.num_layers as usize];
+    for (i, l) in layers.iter().enumerate() {
         let kind = LayeredLayerKind::from_u32(l.kind).ok_or(LayeredStatus::InvalidKind)?;
+        let null = Interface {
+            kind: Kind::Dielectric,
+            ggx: Ggx::new(1.0, 1.0),
+            smooth: true,
+            frame: None,
+            eta_above: eta,
+            eta_below: eta,
+        };
         let interface = match kind {
-            LayeredLayerKind::Null => continue,
+            LayeredLayerKind::Null => {
+                if reduce == Reduce::All {
+                    note(Note::Merged { layer: i });
+                    continue;
+                }
+                null
+            }
             LayeredLayerKind::Medium => {
                 let thickness = look.scalar(&l.thickness, i, validate::DENSITY_RANGE)?;
                 let sigma_t = look.rgb(&l.sigma_t, i, validate::DENSITY_RANGE)?;
                 let albedo = look.rgb(&l.albedo, i, validate::UNIT_RANGE)?;
                 let g = look.scalar(&l.g, i, validate::G_RANGE)?;
-                if thickness > 0.0 && sigma_t != Rgb::ZERO {
-                    s.slabs.push(Slab {
-                        thickness,
-                        sigma_t,
-                        albedo,
-                        g,
-                        scatters: albedo != Rgb::ZERO,
-                    });
-                    gap.count += 1;
-                    gap.thickness += thickness;
-                    gap.tau += sigma_t * thickness;
+                if reduce == Reduce::All && (thickness == 0.0 || sigma_t == Rgb::ZERO) {
+                    note(Note::EmptyMedium { layer: i });
+                    continue;
                 }
+                note(Note::Medium {
+                    layer: i,
+                    gap: s.gaps.len(),
+                });
+                s.slabs.push(Slab {
+                    thickness,
+                    sigma_t,
+                    albedo,
+                    g,
+                    scatters: albedo != Rgb::ZERO && sigma_t != Rgb::ZERO,
+                });
+                gap.count += 1;
+                gap.thickness += thickness;
+                gap.tau += sigma_t * thickness;
                 continue;
             }
             LayeredLayerKind::Dielectric => {
                 let ior = look.scalar(&l.ior, i, validate::IOR_RANGE)?;
                 if (ior / eta - 1.0).abs() < 1e-6 {
                     // Index-matched: no reflection and no change of direction, i.e. null.
-                    continue;
+                    if reduce == Reduce::All {
+                        note(Note::Merged { layer: i });
+                        continue;
+                    }
+                    null
+                } else {
+                    let ggx = look.ggx(l, i)?;
+                    let it = Interface {
+                        kind: Kind::Dielectric,
+                        ggx: ggx.unwrap_or(Ggx::new(1.0, 1.0)),
+                        smooth: ggx.is_none(),
+                        frame: look.frame(l.normal_map, i)?,
+                        eta_above: eta,
+                        eta_below: ior,
+                    };
+                    eta = ior;
+                    it
                 }
-                let it = Interface {
-                    kind: Kind::Dielectric,
-                    ggx: look.ggx(l, i)?,
+            }
+            LayeredLayerKind::Conductor => {
+                let ggx = look.ggx(l, i)?;
+                Interface {
+                    kind: Kind::Conductor {
+                        eta: look.rgb(&l.eta, i, validate::IOR_RANGE)? / eta,
+                        k: look.rgb(&l.k, i, validate::K_RANGE)? / eta,
+                    },
+                    ggx: ggx.unwrap_or(Ggx::new(1.0, 1.0)),
+                    smooth: ggx.is_none(),
                     frame: look.frame(l.normal_map, i)?,
                     eta_above: eta,
-                    eta_below: ior,
-                };
-                eta = ior;
-                it
+                    eta_below: eta,
+                }
             }
-            LayeredLayerKind::Conductor => Interface {
-                kind: Kind::Conductor {
-                    eta: look.rgb(&l.eta, i, validate::IOR_RANGE)? / eta,
-                    k: look.rgb(&l.k, i, validate::K_RANGE)? / eta,
-                },
-                ggx: look.ggx(l, i)?,
-                frame: look.frame(l.normal_map, i)?,
-                eta_above: eta,
-                eta_below: eta,
-            },
             LayeredLayerKind::Diffuse => Interface {
                 kind: Kind::Diffuse {
                     albedo: look.rgb(&l.albedo, i, validate::UNIT_RANGE)?,
                 },
                 ggx: Ggx::new(1.0, 1.0),
+                smooth: false,
                 frame: look.frame(l.normal_map, i)?,
                 eta_above: eta,
                 eta_below: eta,
             },
         };
+        note(Note::Interface {
+            layer: i,
+            index: s.interfaces.len(),
+            above: interface.eta_above,
+            below: interface.eta_below,
+            smooth: interface.smooth,
+        });
         let opaque = interface.is_opaque();
         s.interfaces.push(interface);
         s.gaps.push(gap);
@@ -247,12 +332,21 @@ pub fn resolve(m: &LayeredMaterial, point: &LayeredShadingPoint) -> Result<Stack
             ..Gap::default()
         };
         if opaque {
+            if i + 1 < layers.len() {
+                note(Note::BelowOpaque { layer: i + 1 });
+            }
             break;
         }
     }
     s.gaps.push(gap);
-    if s.interfaces.is_empty() && s.slabs.is_empty() {
-        // Everything reduced away: an index-matched pass-through (a delta transmission).
+    if s.interfaces
+        .iter()
+        .all(|it| it.smooth && it.eta_above == it.eta_below)
+        && s.slabs
+            .iter()
+            .all(|sl| !sl.scatters && sl.sigma_t == Rgb::ZERO)
+    {
+        // Everything is index-matched and clear: a pass-through (a delta transmission).
         return Err(LayeredStatus::Unsupported);
     }
     Ok(s)

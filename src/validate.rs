@@ -182,7 +182,7 @@ pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
             format!("unknown estimator {}", m.estimator),
         ));
     }
-    if m.flags != 0 {
+    if m.flags & !LAYERED_FLAG_TWO_SIDED != 0 {
         return Err(err(
             S::Unsupported,
             -1,
@@ -241,14 +241,6 @@ pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
                         li,
                         field,
                         format!("value {v} is not in {open}{}, {}]", range.lo, range.hi),
-                    ));
-                }
-                if (field == "alpha_u" || field == "alpha_v") && v == 0.0 {
-                    return Err(err(
-                        S::Unsupported,
-                        li,
-                        field,
-                        "alpha = 0 (an exact smooth interface) is not supported yet; use alpha >= 1e-4".into(),
                     ));
                 }
             }

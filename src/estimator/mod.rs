@@ -18,7 +18,7 @@ use unidirectional::PathStats;
 /// The single interface a stack reduces to, if it does.
 #[inline]
 pub fn single_interface(stack: &Stack) -> Option<&Interface> {
-    (stack.n() == 1 && stack.slabs.is_empty()).then(|| &stack.interfaces[0])
+    (stack.closed_form && stack.n() == 1 && stack.slabs.is_empty()).then(|| &stack.interfaces[0])
 }
 
 /// Mean of `samples` estimates of f(wi, wo) (without the cosine), with per-channel standard
@@ -53,16 +53,17 @@ pub fn eval(
     (mean, err, stats, caps)
 }
 
-/// A sampled direction and its weight f |cos| / p, or None (absorbed).
+/// A sampled direction, its weight f |cos| / p and whether it lies on a delta lobe, or None
+/// (absorbed).
 pub fn sample(
     stack: &Stack,
     wi: Vec3,
     rng: &mut Sampler,
     stats: &mut PathStats,
-) -> Option<(Vec3, Rgb)> {
+) -> Option<(Vec3, Rgb, bool)> {
     if let Some(it) = single_interface(stack) {
         let s = it.sample(wi, rng.next3())?;
-        return Some((s.dir, s.weight));
+        return Some((s.dir, s.weight, s.is_delta()));
     }
     unidirectional::sample_path(stack, wi, rng, stats)
 }

@@ -66,7 +66,7 @@ pub fn approximate_pdf(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
 /// The mixture of lobes, a normalised density over the whole sphere.
 fn mixture(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
     let n = stack.n();
-    let top_exposed = stack.gaps[0].count == 0 && n > 0;
+    let top_exposed = stack.gaps[0].count == 0 && n > 0 && !stack.interfaces[0].smooth;
     let mut eta = stack.exterior_ior;
     // Top reflection.
     let (w_top, p_top) = if top_exposed {
@@ -85,7 +85,11 @@ fn mixture(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
     let mut transmit = 1.0f32;
     let mut base_diffuse = 0.0;
     for (j, it) in stack.interfaces.iter().enumerate() {
-        let a2 = it.ggx.ax * it.ggx.ay;
+        let a2 = if it.smooth {
+            0.0
+        } else {
+            it.ggx.ax * it.ggx.ay
+        };
         let tau_s = (stack.gaps[j].tau
             * stack.slabs_of(j).first().map_or(Vec3::ZERO, |s| s.albedo))
         .max_element();

@@ -235,10 +235,9 @@ impl Chain {
             };
             // The sampled direction points away from the interface into the deeper gap; the link
             // stores the direction light travels there, towards the exit.
-            let link = match it.sample_transmission(prev.u, self.rng.next2()) {
+            let link = match it.chain_step(prev.u, self.rng.next2()) {
                 Some(s) => {
-                    let fc = it.eval(s.dir, prev.u);
-                    let a = prev.a * stack.gap_transmittance(gap_prev, prev.u) * fc / s.pdf;
+                    let a = prev.a * stack.gap_transmittance(gap_prev, prev.u) * s.ratio;
                     Link {
                         u: -s.dir,
                         a,
@@ -264,6 +263,29 @@ enum Prev {
     /// A reflection on the exit side of an interface, with the density of its sampled direction.
     ExitReflection(f32),
     Other,
+}
+
+/// The connection state after a scattering at an interface. Crossing a smooth interface
+/// keeps "entry" and "after a smooth reflection" (the crossing is deterministic, so the
+/// next connection still has no competitor); it ends the MIS pairing of a rough reflection,
+/// whose chain link then came through the smooth interface and takes the whole weight.
+#[inline]
+fn next_prev(prev: Prev, reflected: bool, from_exit_side: bool, delta: bool, pdf: f32) -> Prev {
+    if reflected {
+        if from_exit_side {
+            Prev::ExitReflection(pdf)
+        } else {
+            Prev::Other
+        }
+    } else if delta {
+        match prev {
+            Prev::Entry => Prev::Entry,
+            Prev::ExitReflection(p) if p == f32::INFINITY => prev,
+            _ => Prev::Other,
+        }
+    } else {
+        Prev::Other
+    }
 }
 
 #[inline]
@@ -350,22 +372,27 @@ pub fn eval_path(
                 let a = -dir;
                 let from_exit_side = exit.towards(a);
                 let eg = exit.exit_gap(j);
-                if let Some(l) = chain.get(stack, exit, exit.k(eg)) {
-                    let w = if from_exit_side {
-                        if exit.k(eg) == 0 {
-                            1.0
+                if !it.smooth {
+                    if let Some(l) = chain.get(stack, exit, exit.k(eg)) {
+                        let w = if from_exit_side {
+                            // A chain link refracted by a smooth interface has no competitor.
+                            if exit.k(eg) == 0 || l.pdf == f32::INFINITY {
+                                1.0
+                            } else {
+                                balance(l.pdf, it.pdf(a, l.u))
+                            }
                         } else {
-                            balance(l.pdf, it.pdf(a, l.u))
+                            match prev {
+                                Prev::Entry => 1.0,
+                                Prev::ExitReflection(p) if p == f32::INFINITY => 1.0,
+                                Prev::ExitReflection(p) => balance(p, it.pdf_transmission(l.u, a)),
+                                Prev::Other => 0.0,
+                            }
+                        };
+                        if w > 0.0 {
+                            f +=
+                                beta * it.eval(a, l.u) * stack.gap_transmittance(eg, l.u) * l.a * w;
                         }
-                    } else {
-                        match prev {
-                            Prev::Entry => 1.0,
-                            Prev::ExitReflection(p) => balance(p, it.pdf_transmission(l.u, a)),
-                            Prev::Other => 0.0,
-                        }
-                    };
-                    if w > 0.0 {
-                        f += beta * it.eval(a, l.u) * stack.gap_transmittance(eg, l.u) * l.a * w;
                     }
                 }
                 let s = if outermost(stack, j, above) {
@@ -378,11 +405,7 @@ pub fn eval_path(
                 };
                 beta *= s.weight;
                 let reflected = (s.dir.z > 0.0) == (a.z > 0.0);
-                prev = if reflected && from_exit_side {
-                    Prev::ExitReflection(s.pdf)
-                } else {
-                    Prev::Other
-                };
+                prev = next_prev(prev, reflected, from_exit_side, s.is_delta(), s.pdf);
                 dir = s.dir;
                 let gap = if dir.z > 0.0 { j } else { j + 1 };
                 pos = Pos::enter(stack, gap, dir.z < 0.0);
@@ -396,13 +419,15 @@ pub fn eval_path(
     f
 }
 
-/// A sampled outgoing direction with weight f |cos wo| / p from the path throughput.
+/// A sampled outgoing direction with weight f |cos wo| / p from the path throughput, and
+/// whether it lies on a delta lobe (every event was a smooth interface).
 pub fn sample_path(
     stack: &Stack,
     wi: Vec3,
     rng: &mut Sampler,
     stats: &mut PathStats,
-) -> Option<(Vec3, Rgb)> {
+) -> Option<(Vec3, Rgb, bool)> {
+    let mut delta = true;
     let mut beta = Rgb::ONE;
     let mut dir = -wi;
     let mut pos = entry(stack, wi);
@@ -410,15 +435,17 @@ pub fn sample_path(
         match pos.fly(stack, dir, &mut beta, rng) {
             Event::Scatter => {
                 stats.vertices += 1;
+                delta = false;
                 let slab = &stack.slabs_of(pos.gap)[pos.slab as usize];
                 dir = sample_hg(dir, slab.g, rng.next2());
             }
             Event::Boundary { up } => {
                 let Some((j, _)) = boundary_interface(stack, pos.gap, up) else {
-                    return (beta != Rgb::ZERO).then_some((dir, beta));
+                    return (beta != Rgb::ZERO).then_some((dir, beta, delta));
                 };
                 stats.vertices += 1;
                 let s = stack.interfaces[j].sample(-dir, rng.next3())?;
+                delta &= s.is_delta();
                 beta *= s.weight;
                 dir = s.dir;
                 let gap = if dir.z > 0.0 { j } else { j + 1 };

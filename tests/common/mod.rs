@@ -4,6 +4,7 @@
 
 use layered::api;
 use layered::*;
+use std::f64::consts::PI;
 
 pub type V3 = [f64; 3];
 
@@ -144,4 +145,70 @@ pub fn transmissive_slab() -> LayeredMaterial {
         LayeredLayer::medium(0.5, [1.0, 1.0, 1.0], [0.9, 0.9, 0.9], 0.4),
         LayeredLayer::dielectric(1.5, 0.25),
     ])
+}
+
+/// Bins of the sphere in (cos theta, phi) for the histogram test.
+const NT: usize = 6;
+const NP: usize = 4;
+
+pub fn bin_of(w: [f32; 3]) -> usize {
+    let ct = (w[2] as f64).clamp(-1.0, 1.0);
+    let it = (((ct + 1.0) / 2.0 * (2 * NT) as f64) as usize).min(2 * NT - 1);
+    let phi = (w[1] as f64).atan2(w[0] as f64).rem_euclid(2.0 * PI);
+    let ip = ((phi / (2.0 * PI) * NP as f64) as usize).min(NP - 1);
+    it * NP + ip
+}
+
+pub fn sample_matches_eval(name: &str, m: &LayeredMaterial, wi: [f32; 3]) {
+    let nbins = 2 * NT * NP;
+    // Weighted histogram of layered_sample.
+    let ns = 200_000u64;
+    let mut h = vec![Acc::default(); nbins];
+    for i in 0..ns {
+        let s = api::sample(m, &point(), wi, 77_000_000 + i).unwrap();
+        // Delta lobes are not part of eval.
+        let b = if s.flags != 0 && s.flags & LAYERED_SAMPLE_DELTA == 0 {
+            Some(bin_of(s.wo))
+        } else {
+            None
+        };
+        for (k, acc) in h.iter_mut().enumerate() {
+            acc.add(if Some(k) == b { s.weight } else { [0.0; 3] });
+        }
+    }
+    // Integral of eval * |cos| over each bin, by uniform sampling inside the bin.
+    let per_bin = 4000u64;
+    let mut rng = layered::rng::Sampler::new(99);
+    for k in 0..nbins {
+        let (it, ip) = (k / NP, k % NP);
+        let (c0, c1) = (
+            -1.0 + 2.0 * it as f64 / (2 * NT) as f64,
+            -1.0 + 2.0 * (it + 1) as f64 / (2 * NT) as f64,
+        );
+        let (p0, p1) = (
+            2.0 * PI * ip as f64 / NP as f64,
+            2.0 * PI * (ip + 1) as f64 / NP as f64,
+        );
+        let area = (c1 - c0) * (p1 - p0);
+        let mut acc = Acc::default();
+        for j in 0..per_bin {
+            let u = rng.next2();
+            let ct = c0 + (c1 - c0) * u[0] as f64;
+            let phi = p0 + (p1 - p0) * u[1] as f64;
+            let st = (1.0 - ct * ct).max(0.0).sqrt();
+            let wo = [(st * phi.cos()) as f32, (st * phi.sin()) as f32, ct as f32];
+            let (f, _) =
+                api::eval(m, &point(), wi, wo, 5_000_000 + k as u64 * per_bin + j, 1).unwrap();
+            acc.add_scaled(f, area * ct.abs());
+        }
+        let se: V3 = std::array::from_fn(|c| (h[k].se()[c].powi(2) + acc.se()[c].powi(2)).sqrt());
+        assert_close(
+            &format!("{name}: bin {k} (theta {it}, phi {ip})"),
+            h[k].mean(),
+            acc.mean(),
+            se,
+            4.5,
+            2e-4,
+        );
+    }
 }

@@ -63,7 +63,7 @@ const INTERFACES: &[(&str, LayeredLayerKind)] = &[
     ("null", LayeredLayerKind::Null),
 ];
 
-const MATERIAL_KEYS: &[&str] = &["exterior_ior", "estimator", "layers"];
+const MATERIAL_KEYS: &[&str] = &["exterior_ior", "estimator", "two_sided", "layers"];
 const LIBRARY_KEYS: &[&str] = &["textures", "materials"];
 const MEDIUM_KEYS: &[&str] = &["thickness", "sigma_t", "albedo", "g"];
 
@@ -340,6 +340,25 @@ impl Loader<'_> {
                 ));
             };
             m.estimator = e as u32;
+        }
+        if let Some(x) = obj.get("two_sided") {
+            let path = join(base, &[Seg::Key("two_sided".into())]);
+            let Value::Bool(b) = x else {
+                return Err(self.err(
+                    S::JsonSchema,
+                    -1,
+                    Some("flags"),
+                    &path,
+                    false,
+                    format!(
+                        "\"two_sided\" must be true or false, found {}",
+                        type_name(x)
+                    ),
+                ));
+            };
+            if *b {
+                m.flags |= crate::descriptor::LAYERED_FLAG_TWO_SIDED;
+            }
         }
         let layers_path = join(base, &[Seg::Key("layers".into())]);
         let layers = match obj.get("layers") {

@@ -501,3 +501,78 @@ fn pdf_json() {
     assert_eq!(o.code, 0, "{}", o.stderr);
     assert!(o.stdout.starts_with("pdf = "), "{}", o.stdout);
 }
+
+#[test]
+fn describe_prints_the_resolved_stack() {
+    let path = temp_file(
+        "describe.json",
+        r#"{"two_sided": true, "layers": [
+            {"interface": "null"},
+            {"interface": "dielectric", "ior": 1.5, "alpha": 0},
+            {"medium": {"thickness": 0, "sigma_t": 1, "albedo": 0.5}},
+            {"medium": {"thickness": 1, "sigma_t": [1, 2, 3], "albedo": 0.9, "g": 0.2}},
+            {"interface": "diffuse", "albedo": 0.8},
+            {"interface": "conductor", "eta": 1, "k": 1, "alpha": 0.1}
+        ]}"#,
+    );
+    let o = layered(&["describe", &path]);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    for needle in [
+        "2 interface(s)",
+        "layer 0: null or index-matched interface, gaps around it merged",
+        "layer 1: interface 0, dielectric, IOR 1 above / 1.5 below, smooth (delta lobes)",
+        "layer 2: empty medium",
+        "layer 3: medium in gap 1",
+        "layer 4: interface 1, diffuse, under IOR 1.5, Lambertian",
+        "layers 5..: below the opaque base",
+    ] {
+        assert!(
+            o.stdout.contains(needle),
+            "missing {needle:?} in:\n{}",
+            o.stdout
+        );
+    }
+    let single = layered(&[
+        "describe",
+        &temp_file(
+            "single.json",
+            r#"{"layers": [{"interface": "dielectric", "ior": 1.3, "alpha": 0.2}]}"#,
+        ),
+    ]);
+    assert!(single.stdout.contains("closed form"), "{}", single.stdout);
+}
+
+#[test]
+fn two_sided_materials_shade_from_below() {
+    let one = temp_file(
+        "one_sided.json",
+        r#"{"layers": [{"interface": "diffuse", "albedo": 0.5}]}"#,
+    );
+    let two = temp_file(
+        "two_sided.json",
+        r#"{"two_sided": true, "layers": [{"interface": "diffuse", "albedo": 0.5}]}"#,
+    );
+    let f = |p: &str| {
+        rgb(
+            &json_out(&["eval", p, "--wi", "0,0,-1", "--wo", "0.3,0,-1", "--json"]),
+            "f",
+        )
+    };
+    assert_eq!(f(&one), [0.0; 3]);
+    let v = f(&two);
+    assert!((v[0] - 0.5 / std::f64::consts::PI).abs() < 1e-6, "{v:?}");
+    assert_fails(
+        &[
+            "eval",
+            &temp_file(
+                "bad_two.json",
+                r#"{"two_sided": 1, "layers": [{"interface": "null"}]}"#,
+            ),
+            "--wi",
+            "0,0,1",
+            "--wo",
+            "0,0,1",
+        ],
+        &["two_sided", "true or false"],
+    );
+}

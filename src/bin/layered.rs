@@ -22,15 +22,18 @@ usage:
   layered eval   MATERIAL.json --wi X,Y,Z --wo X,Y,Z [--samples N] [--seed S] [--name NAME] [--json]
   layered albedo MATERIAL.json --wi X,Y,Z             [--samples N] [--seed S] [--name NAME] [--json]
   layered pdf    MATERIAL.json --wi X,Y,Z --wo X,Y,Z [--samples N] [--seed S] [--name NAME] [--json]
+  layered describe MATERIAL.json [--name NAME]
   layered --help | --version";
 
 const DETAILS: &str = "\
   eval     the BSDF value f(wi, wo), RGB, WITHOUT the cosine factor: the mean of N Monte Carlo
            paths (one layered_eval_ex call), with its standard error
   albedo   the directional albedo from wi: the mean of N layered_sample weights (f*|cos|/p,
-           seeds S, S+1, ...), split into reflection (wo.z > 0) and transmission (wo.z < 0)
+           seeds S, S+1, ...), split into reflection (wo on the side of wi) and transmission
   pdf      layered_pdf(wi, wo), the sampling density for MIS (per steradian), averaged over N
            calls with seeds S, S+1, ...
+  describe the stack as resolved: interfaces with their IORs above and below, gaps and their
+           media, and what the exact reductions removed or merged
 
   Directions are in the local shading frame (z = normal), both pointing away from the surface;
   they need not be normalised. --name reads materials[NAME] from a library document
@@ -58,6 +61,7 @@ enum Command {
     Eval,
     Albedo,
     Pdf,
+    Describe,
 }
 
 struct Args {
@@ -103,6 +107,7 @@ fn parse_args(argv: &[String]) -> Result<Option<Args>, Fail> {
         "eval" => Command::Eval,
         "albedo" => Command::Albedo,
         "pdf" => Command::Pdf,
+        "describe" => Command::Describe,
         "-h" | "--help" | "help" => {
             print_out(&format!("{SYNOPSIS}\n\n{DETAILS}\n"));
             return Ok(None);
@@ -181,6 +186,9 @@ fn parse_args(argv: &[String]) -> Result<Option<Args>, Fail> {
         }
     }
     let file = file.ok_or_else(|| usage_error("missing MATERIAL.json"))?;
+    if command == Command::Describe {
+        wi = Some(wi.unwrap_or([0.0, 0.0, 1.0]));
+    }
     let wi = wi.ok_or_else(|| usage_error("missing --wi X,Y,Z"))?;
     match (command, wo) {
         (Command::Albedo, Some(_)) => return Err(usage_error("albedo takes no --wo")),
@@ -190,7 +198,7 @@ fn parse_args(argv: &[String]) -> Result<Option<Args>, Fail> {
     let samples = samples.unwrap_or(match command {
         Command::Eval => 16384,
         Command::Albedo => 100_000,
-        Command::Pdf => 1,
+        Command::Pdf | Command::Describe => 1,
     });
     Ok(Some(Args {
         command,
@@ -362,6 +370,7 @@ fn run(argv: &[String]) -> Result<(), Fail> {
     let n = args.samples;
     let wi = args.wi;
     let line = match args.command {
+        Command::Describe => describe(&m),
         Command::Eval => {
             let wo = args.wo.unwrap_or_default();
             let mut f = [0.0f32; 3];
@@ -545,4 +554,86 @@ fn main() -> ExitCode {
             ExitCode::from(f.code)
         }
     }
+}
+
+/// `layered describe`: the stack as resolved at a default shading point.
+fn describe(m: &LayeredMaterial) -> String {
+    use layered::stack::{resolve_with, Note, Reduce};
+    let mut notes = Vec::new();
+    let stack = match resolve_with(m, &Default::default(), Reduce::All, &mut |n| notes.push(n)) {
+        Ok(s) => s,
+        Err(s) => return format!("cannot resolve the stack: {}", s.as_str()),
+    };
+    let mut out = format!(
+        "{} interface(s), exterior IOR {} above{}\n",
+        stack.n(),
+        m.exterior_ior,
+        if stack.transmissive() {
+            format!(
+                ", {} below (transmissive)",
+                stack
+                    .interfaces
+                    .last()
+                    .map_or(m.exterior_ior, |i| i.eta_below)
+            )
+        } else {
+            ", opaque base".into()
+        }
+    );
+    for n in &notes {
+        let line = match *n {
+            Note::Interface {
+                layer,
+                index,
+                above,
+                below,
+                smooth,
+            } => {
+                let it = &stack.interfaces[index];
+                let kind = match it.kind {
+                    layered::interface::Kind::Dielectric if above == below => {
+                        "null (pass-through)".to_string()
+                    }
+                    layered::interface::Kind::Dielectric => "dielectric".to_string(),
+                    layered::interface::Kind::Conductor { .. } => "conductor".to_string(),
+                    layered::interface::Kind::Diffuse { .. } => "diffuse".to_string(),
+                };
+                let rough = if smooth {
+                    "smooth (delta lobes)".to_string()
+                } else if matches!(it.kind, layered::interface::Kind::Diffuse { .. }) {
+                    "Lambertian".to_string()
+                } else {
+                    format!("GGX alpha ({}, {})", it.ggx.ax, it.ggx.ay)
+                };
+                let iors = if it.is_opaque() {
+                    format!("under IOR {above}")
+                } else {
+                    format!("IOR {above} above / {below} below")
+                };
+                format!("layer {layer}: interface {index}, {kind}, {iors}, {rough}")
+            }
+            Note::Medium { layer, gap } => {
+                let l = &m.layers[layer];
+                format!(
+                    "layer {layer}: medium in gap {gap}, thickness {}, sigma_t {:?}, albedo {:?}, g {}",
+                    l.thickness.value[0], l.sigma_t.value, l.albedo.value, l.g.value[0]
+                )
+            }
+            Note::Merged { layer } => {
+                format!("layer {layer}: null or index-matched interface, gaps around it merged")
+            }
+            Note::EmptyMedium { layer } => {
+                format!("layer {layer}: empty medium (zero thickness or sigma_t), removed")
+            }
+            Note::BelowOpaque { layer } => {
+                format!("layers {layer}..: below the opaque base, never reached, dropped")
+            }
+        };
+        out.push_str(&line);
+        out.push('\n');
+    }
+    if layered::estimator::single_interface(&stack).is_some() {
+        out.push_str("single interface: evaluated in closed form\n");
+    }
+    out
 }

@@ -6,7 +6,7 @@ use glam::Vec3;
 use crate::descriptor::*;
 use crate::estimator::{self, unidirectional::PathStats};
 use crate::rng::Sampler;
-use crate::stack::{self, Stack};
+use crate::stack::{self, Reduce, Stack};
 use crate::status::LayeredStatus;
 use crate::Rgb;
 
@@ -49,7 +49,8 @@ pub fn eval(
         return Err(LayeredStatus::InvalidArgument);
     }
     let (wi, wo) = (direction(wi)?, direction(wo)?);
-    let stack = stack::resolve(m, p)?;
+    let mut stack = Stack::new();
+    stack::resolve_into(m, p, Reduce::All, &mut |_| {}, &mut stack)?;
     let k = side(m, &stack, wi);
     let (wi, wo) = (wi * k, wo * k);
     let mut out = LayeredEvalStats {
@@ -74,7 +75,8 @@ pub fn sample(
     seed: u64,
 ) -> Result<LayeredSample, LayeredStatus> {
     let wi = direction(wi)?;
-    let stack = stack::resolve(m, p)?;
+    let mut stack = Stack::new();
+    stack::resolve_into(m, p, Reduce::All, &mut |_| {}, &mut stack)?;
     let k = side(m, &stack, wi);
     let wi = wi * k;
     let none = LayeredSample::default();
@@ -129,7 +131,8 @@ pub fn pdf(
     _seed: u64,
 ) -> Result<f32, LayeredStatus> {
     let (wi, wo) = (direction(wi)?, direction(wo)?);
-    let stack = stack::resolve(m, p)?;
+    let mut stack = Stack::new();
+    stack::resolve_into(m, p, Reduce::All, &mut |_| {}, &mut stack)?;
     let k = side(m, &stack, wi);
     let (wi, wo) = (wi * k, wo * k);
     if !usable(&stack, wi) || !usable(&stack, wo) {

@@ -247,25 +247,21 @@ impl Interface {
                 let h = self.ggx.sample_visible(la, [u[0], u[1]]);
                 let ah = la.dot(h);
                 let f = fresnel::dielectric(ah.abs(), eta_b / eta_a);
-                if u[2] < f {
+                // Shared by pdf and weight: Lambda(a) and the visible-normal density.
+                let lam_a = self.ggx.lambda(la);
+                let vis = ah.abs() * self.ggx.d(h) / ((1.0 + lam_a) * la.z.abs());
+                let (lb, pdf) = if u[2] < f {
                     let lb = reflect(la, h);
                     if lb.z * la.z <= 0.0 {
                         return None;
                     }
-                    let pdf = self.ggx.d_visible(la, h) / (4.0 * ah.abs()) * f;
-                    (lb, Rgb::splat(self.ggx.g2(la, lb) / self.ggx.g1(la)), pdf)
+                    (lb, vis / (4.0 * ah.abs()) * f)
                 } else {
-                    let lb = refract(la, h, eta_b / eta_a)?;
-                    if lb.z * la.z >= 0.0 {
-                        return None;
-                    }
-                    let (p, f) = self.transmission_pdf_local(la, lb)?;
-                    (
-                        lb,
-                        Rgb::splat(self.ggx.g2(la, lb) / self.ggx.g1(la)),
-                        p * (1.0 - f),
-                    )
-                }
+                    let (lb, jac) = refract_through(la, h, eta_a, eta_b)?;
+                    (lb, vis * jac * (1.0 - f))
+                };
+                let g2_over_g1 = (1.0 + lam_a) / (1.0 + lam_a + self.ggx.lambda(lb));
+                (lb, Rgb::splat(g2_over_g1), pdf)
             }
             Kind::Conductor { eta, k } => {
                 if la.z <= 0.0 {
@@ -314,16 +310,16 @@ impl Interface {
         }
         let (eta_a, eta_b) = self.etas(la);
         let h = self.ggx.sample_visible(la, u);
-        let lb = refract(la, h, eta_b / eta_a)?;
-        if lb.z * la.z >= 0.0 {
-            return None;
-        }
-        let (pdf, f) = self.transmission_pdf_local(la, lb)?;
+        let ah = la.dot(h);
+        let f = fresnel::dielectric(ah.abs(), eta_b / eta_a);
+        let (lb, jac) = refract_through(la, h, eta_a, eta_b)?;
+        let lam_a = self.ggx.lambda(la);
+        let pdf = ah.abs() * self.ggx.d(h) / ((1.0 + lam_a) * la.z.abs()) * jac;
         let b = self.world(lb);
         if !same_side(b, lb) || !(pdf > 0.0) {
             return None;
         }
-        let w = (1.0 - f) * self.ggx.g2(la, lb) / self.ggx.g1(la);
+        let w = (1.0 - f) * (1.0 + lam_a) / (1.0 + lam_a + self.ggx.lambda(lb));
         Some(Scatter {
             dir: b,
             weight: Rgb::splat(w),
@@ -394,6 +390,20 @@ impl Interface {
             _ => 0.0,
         }
     }
+}
+
+/// Refracts `a` through the sampled microfacet `h` (IORs `eta_a` on `a`'s side, `eta_b`
+/// beyond): the direction on the other side and the Jacobian |dh/db|, or None under total
+/// internal reflection or when the result is back-facing (where eval is 0).
+#[inline]
+fn refract_through(a: Vec3, h: Vec3, eta_a: f32, eta_b: f32) -> Option<(Vec3, f32)> {
+    let b = refract(a, h, eta_b / eta_a)?;
+    let (ah, bh) = (a.dot(h), b.dot(h));
+    if b.z * a.z >= 0.0 || ah * a.z <= 0.0 || bh * b.z <= 0.0 {
+        return None;
+    }
+    let denom = eta_a * ah + eta_b * bh;
+    Some((b, eta_b * eta_b * bh.abs() / (denom * denom)))
 }
 
 /// Generalised half vector of a refraction pair, in the upper hemisphere.

@@ -449,9 +449,10 @@ impl Loader<'_> {
             let (Some(Value::Array(a)), Some(kind)) = (v, kind) else {
                 return;
             };
-            let Some(&(_, range, _)) = crate::validate::fields_of(kind)
+            let Some(range) = crate::validate::fields_of(kind)
                 .iter()
-                .find(|(f, _, _)| *f == field)
+                .find(|f| f.name == field)
+                .map(|f| f.range)
             else {
                 return;
             };

@@ -202,27 +202,58 @@ pub enum Note {
     Medium { layer: usize, gap: usize },
 }
 
+impl Stack {
+    /// An empty stack to resolve into.
+    pub fn new() -> Stack {
+        Stack {
+            interfaces: ArrayVec::new(),
+            gaps: ArrayVec::new(),
+            slabs: ArrayVec::new(),
+            exterior_ior: 1.0,
+            closed_form: true,
+        }
+    }
+}
+
+impl Default for Stack {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 /// Validates the descriptor and resolves it at `point`, with every exact reduction.
 pub fn resolve(m: &LayeredMaterial, point: &LayeredShadingPoint) -> Result<Stack, LayeredStatus> {
     resolve_with(m, point, Reduce::All, &mut |_| {})
 }
 
-/// Validates and resolves, reporting what happened to each layer to `note`.
+/// As `resolve`, but reporting what happened to each layer to `note`.
 pub fn resolve_with(
     m: &LayeredMaterial,
     point: &LayeredShadingPoint,
     reduce: Reduce,
     note: &mut impl FnMut(Note),
 ) -> Result<Stack, LayeredStatus> {
+    let mut s = Stack::new();
+    resolve_into(m, point, reduce, note, &mut s)?;
+    Ok(s)
+}
+
+/// Validates and resolves into `s` in place (the hot calls use this: a `Stack` is large, and
+/// returning it by value costs a copy).
+pub fn resolve_into(
+    m: &LayeredMaterial,
+    point: &LayeredShadingPoint,
+    reduce: Reduce,
+    note: &mut impl FnMut(Note),
+    s: &mut Stack,
+) -> Result<(), LayeredStatus> {
     validate::validate(m).map_err(|e| e.status)?;
     let look = Lookup { m, p: point };
-    let mut s = Stack {
-        interfaces: ArrayVec::new(),
-        gaps: ArrayVec::new(),
-        slabs: ArrayVec::new(),
-        exterior_ior: m.exterior_ior,
-        closed_form: reduce == Reduce::All,
-    };
+    s.interfaces.clear();
+    s.gaps.clear();
+    s.slabs.clear();
+    s.exterior_ior = m.exterior_ior;
+    s.closed_form = reduce == Reduce::All;
     let mut gap = Gap::default();
     let mut eta = m.exterior_ior;
     let layers = &m.layers[..m.num_layers as usize];
@@ -349,5 +380,5 @@ pub fn resolve_with(
         // Everything is index-matched and clear: a pass-through (a delta transmission).
         return Err(LayeredStatus::Unsupported);
     }
-    Ok(s)
+    Ok(())
 }

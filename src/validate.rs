@@ -105,43 +105,53 @@ pub const G_RANGE: Range = Range {
     lo_open: false,
 };
 
-/// The fields a layer kind reads, with their ranges and whether they are RGB.
-pub fn fields_of(kind: LayeredLayerKind) -> &'static [(&'static str, Range, bool)] {
-    match kind {
-        LayeredLayerKind::Null => &[],
-        LayeredLayerKind::Dielectric => &[
-            ("ior", IOR_RANGE, false),
-            ("alpha_u", ALPHA_RANGE, false),
-            ("alpha_v", ALPHA_RANGE, false),
-        ],
-        LayeredLayerKind::Conductor => &[
-            ("eta", IOR_RANGE, true),
-            ("k", K_RANGE, true),
-            ("alpha_u", ALPHA_RANGE, false),
-            ("alpha_v", ALPHA_RANGE, false),
-        ],
-        LayeredLayerKind::Diffuse => &[("albedo", UNIT_RANGE, true)],
-        LayeredLayerKind::Medium => &[
-            ("thickness", DENSITY_RANGE, false),
-            ("sigma_t", DENSITY_RANGE, true),
-            ("albedo", UNIT_RANGE, true),
-            ("g", G_RANGE, false),
-        ],
-    }
+/// One parameter a layer kind reads: its name, where it is, its range, whether it is RGB.
+#[derive(Clone, Copy)]
+pub struct Field {
+    pub name: &'static str,
+    pub get: fn(&LayeredLayer) -> &LayeredParam,
+    pub range: Range,
+    pub rgb: bool,
 }
 
-pub fn param<'a>(layer: &'a LayeredLayer, field: &str) -> &'a LayeredParam {
-    match field {
-        "ior" => &layer.ior,
-        "eta" => &layer.eta,
-        "k" => &layer.k,
-        "alpha_u" => &layer.alpha_u,
-        "alpha_v" => &layer.alpha_v,
-        "albedo" => &layer.albedo,
-        "thickness" => &layer.thickness,
-        "sigma_t" => &layer.sigma_t,
-        "g" => &layer.g,
-        _ => unreachable!("unknown field {field}"),
+macro_rules! field {
+    ($name:ident, $range:expr, $rgb:expr) => {
+        Field {
+            name: stringify!($name),
+            get: |l| &l.$name,
+            range: $range,
+            rgb: $rgb,
+        }
+    };
+}
+
+const DIELECTRIC: [Field; 3] = [
+    field!(ior, IOR_RANGE, false),
+    field!(alpha_u, ALPHA_RANGE, false),
+    field!(alpha_v, ALPHA_RANGE, false),
+];
+const CONDUCTOR: [Field; 4] = [
+    field!(eta, IOR_RANGE, true),
+    field!(k, K_RANGE, true),
+    field!(alpha_u, ALPHA_RANGE, false),
+    field!(alpha_v, ALPHA_RANGE, false),
+];
+const DIFFUSE: [Field; 1] = [field!(albedo, UNIT_RANGE, true)];
+const MEDIUM: [Field; 4] = [
+    field!(thickness, DENSITY_RANGE, false),
+    field!(sigma_t, DENSITY_RANGE, true),
+    field!(albedo, UNIT_RANGE, true),
+    field!(g, G_RANGE, false),
+];
+
+/// The fields a layer kind reads.
+pub fn fields_of(kind: LayeredLayerKind) -> &'static [Field] {
+    match kind {
+        LayeredLayerKind::Null => &[],
+        LayeredLayerKind::Dielectric => &DIELECTRIC,
+        LayeredLayerKind::Conductor => &CONDUCTOR,
+        LayeredLayerKind::Diffuse => &DIFFUSE,
+        LayeredLayerKind::Medium => &MEDIUM,
     }
 }
 
@@ -211,8 +221,14 @@ pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
             ));
         };
         kinds[i] = kind;
-        for &(field, range, rgb) in fields_of(kind) {
-            let p = param(layer, field);
+        for &Field {
+            name: field,
+            get,
+            range,
+            rgb,
+        } in fields_of(kind)
+        {
+            let p = get(layer);
             if p.texture != LAYERED_NO_TEXTURE {
                 if p.texture < 0 {
                     return Err(err(

@@ -54,78 +54,107 @@ fn cosine_lobe(wo: Vec3, upper: bool) -> f32 {
 /// the horizon is folded back up (the density of "mirror a sample that went below"), so the
 /// density integrates to 1 over the upper hemisphere, where all samples lie.
 pub fn approximate_pdf(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
+    let m = Mixture::new(stack, wi);
     if stack.transmissive() {
-        return mixture(stack, wi, wo);
+        return m.density(wi, wo);
     }
     if wo.z <= 0.0 {
         return 0.0;
     }
-    mixture(stack, wi, wo) + mixture(stack, wi, Vec3::new(wo.x, wo.y, -wo.z))
+    m.density(wi, wo) + m.density(wi, Vec3::new(wo.x, wo.y, -wo.z))
 }
 
-/// The mixture of lobes, a normalised density over the whole sphere.
-fn mixture(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
-    let n = stack.n();
-    let top_exposed = stack.gaps[0].count == 0 && n > 0 && !stack.interfaces[0].smooth;
-    let mut eta = stack.exterior_ior;
-    // Top reflection.
-    let (w_top, p_top) = if top_exposed {
-        let it = &stack.interfaces[0];
-        let f = match it.kind {
-            Kind::Dielectric => fresnel::dielectric(wi.z.abs(), it.eta_below / it.eta_above),
-            _ => 1.0,
-        };
-        (f, reflection_lobe(&it.ggx, wi, wo))
-    } else {
-        (0.0, 0.0)
-    };
-    // Roughness seen by the light that enters and comes back, and how much is scattered.
-    let mut alpha2 = 0.0f32;
-    let mut clear = 1.0f32; // probability of no scattering in media
-    let mut transmit = 1.0f32;
-    let mut base_diffuse = 0.0;
-    for (j, it) in stack.interfaces.iter().enumerate() {
-        let a2 = if it.smooth {
-            0.0
+/// The mixture's weights and lobes for one `wi`.
+struct Mixture {
+    /// Weight and roughness of the top interface's reflection lobe.
+    w_top: f32,
+    top: Ggx,
+    /// Share of the glossy lobe (vs the cosine lobe) in what enters.
+    glossy: f32,
+    ggx: Ggx,
+    /// Share of what enters that leaves through the bottom.
+    t: f32,
+}
+
+impl Mixture {
+    fn new(stack: &Stack, wi: Vec3) -> Mixture {
+        let n = stack.n();
+        let top_exposed = stack.gaps[0].count == 0 && n > 0 && !stack.interfaces[0].smooth;
+        let (w_top, top) = if top_exposed {
+            let it = &stack.interfaces[0];
+            let f = match it.kind {
+                Kind::Dielectric => fresnel::dielectric(wi.z.abs(), it.eta_below / it.eta_above),
+                _ => 1.0,
+            };
+            (f, it.ggx)
         } else {
-            it.ggx.ax * it.ggx.ay
+            (0.0, Ggx::new(1.0, 1.0))
         };
-        let tau_s = (stack.gaps[j].tau
-            * stack.slabs_of(j).first().map_or(Vec3::ZERO, |s| s.albedo))
-        .max_element();
-        let tau_t = stack.gaps[j].tau.max_element();
-        clear *= (-2.0 * tau_s).exp();
-        transmit *= (-2.0 * (tau_t - tau_s).max(0.0)).exp().max(0.05);
-        match it.kind {
-            Kind::Dielectric => {
-                alpha2 += if j == 0 { 0.5 * a2 } else { a2 };
-                transmit *= 1.0 - fresnel::dielectric(1.0, it.eta_below / eta.max(1e-3));
-                eta = it.eta_below;
+        // Roughness seen by the light that enters and comes back, and how much is scattered.
+        let mut eta = stack.exterior_ior;
+        let mut alpha2 = 0.0f32;
+        let mut clear = 1.0f32; // probability of no scattering in media
+        let mut transmit = 1.0f32;
+        let mut base_diffuse = 0.0;
+        for (j, it) in stack.interfaces.iter().enumerate() {
+            let a2 = if it.smooth {
+                0.0
+            } else {
+                it.ggx.ax * it.ggx.ay
+            };
+            let gap = &stack.gaps[j];
+            if gap.count > 0 {
+                let albedo = stack.slabs_of(j)[0].albedo;
+                let tau_s = (gap.tau * albedo).max_element();
+                let tau_t = gap.tau.max_element();
+                clear *= (-2.0 * tau_s).exp();
+                transmit *= (-2.0 * (tau_t - tau_s).max(0.0)).exp().max(0.05);
             }
-            Kind::Conductor { .. } => {
-                alpha2 += 4.0 * a2;
-                transmit = 0.0;
-            }
-            Kind::Diffuse { .. } => {
-                base_diffuse = 1.0;
-                transmit = 0.0;
+            match it.kind {
+                Kind::Dielectric => {
+                    alpha2 += if j == 0 { 0.5 * a2 } else { a2 };
+                    transmit *= 1.0 - fresnel::dielectric(1.0, it.eta_below / eta.max(1e-3));
+                    eta = it.eta_below;
+                }
+                Kind::Conductor { .. } => {
+                    alpha2 += 4.0 * a2;
+                    transmit = 0.0;
+                }
+                Kind::Diffuse { .. } => {
+                    base_diffuse = 1.0;
+                    transmit = 0.0;
+                }
             }
         }
+        let a = alpha2.sqrt().clamp(1e-3, 1.0);
+        Mixture {
+            w_top,
+            top,
+            glossy: ((1.0 - base_diffuse) * clear).clamp(0.0, 0.95),
+            ggx: Ggx::new(a, a),
+            t: if stack.transmissive() {
+                transmit.clamp(0.05, 0.95)
+            } else {
+                0.0
+            },
+        }
     }
-    let glossy = ((1.0 - base_diffuse) * clear).clamp(0.0, 0.95);
-    let t = if stack.transmissive() {
-        transmit.clamp(0.05, 0.95)
-    } else {
-        0.0
-    };
-    let ggx = Ggx::new(
-        alpha2.sqrt().clamp(1e-3, 1.0),
-        alpha2.sqrt().clamp(1e-3, 1.0),
-    );
-    let inner_up = glossy * reflection_lobe(&ggx, wi, wo) + (1.0 - glossy) * cosine_lobe(wo, true);
-    let mirrored = Vec3::new(wo.x, wo.y, -wo.z);
-    let inner_down =
-        glossy * reflection_lobe(&ggx, wi, mirrored) + (1.0 - glossy) * cosine_lobe(wo, false);
-    let inner = (1.0 - t) * inner_up + t * inner_down;
-    w_top * p_top + (1.0 - w_top) * inner
+
+    /// The mixture, a normalised density over the whole sphere.
+    fn density(&self, wi: Vec3, wo: Vec3) -> f32 {
+        let lobe = |w: Vec3, upper: bool| {
+            self.glossy * reflection_lobe(&self.ggx, wi, w)
+                + (1.0 - self.glossy) * cosine_lobe(wo, upper)
+        };
+        let mut inner = (1.0 - self.t) * lobe(wo, true);
+        if self.t > 0.0 {
+            inner += self.t * lobe(Vec3::new(wo.x, wo.y, -wo.z), false);
+        }
+        let top = if self.w_top > 0.0 {
+            self.w_top * reflection_lobe(&self.top, wi, wo)
+        } else {
+            0.0
+        };
+        top + (1.0 - self.w_top) * inner
+    }
 }

@@ -32,11 +32,6 @@
 // `LayeredSample::flags`: the walk hit the safety cap on path length (energy was lost).
 #define LAYERED_SAMPLE_CAP_HIT 8
 
-// Safety cap on vertices per path; Russian roulette ends paths long before it.
-#define PATH_CAP (1 << 16)
-
-#define MAX LAYERED_MAX_LAYERS
-
 // Result of every fallible call. `LAYERED_STATUS_OK` is 0.
 enum LayeredStatus
 #if defined(__cplusplus) || __STDC_VERSION__ >= 202311L
@@ -56,7 +51,7 @@ enum LayeredStatus
   LAYERED_STATUS_INVALID_KIND = 5,
   // A parameter is NaN, infinite or out of its documented range.
   LAYERED_STATUS_INVALID_VALUE = 6,
-  // The order of layers is not a stack (a medium on top or at the bottom).
+  // The order of layers is not a stack (a medium at the bottom, or nothing that scatters).
   LAYERED_STATUS_INVALID_LAYOUT = 7,
   // `estimator` is not a `LayeredEstimator`.
   LAYERED_STATUS_INVALID_ESTIMATOR = 8,
@@ -120,8 +115,15 @@ enum LayeredEstimator
   : uint32_t
 #endif // defined(__cplusplus) || __STDC_VERSION__ >= 202311L
  {
-  // The unidirectional multi-layer next-event estimator (Gamboa et al. 2020).
+  // The unidirectional multi-layer next-event estimator (Gamboa et al. 2020), with MIS
+  // between reflection vertices and their chain connections. The default.
   LAYERED_ESTIMATOR_UNIDIRECTIONAL = 0,
+  // The position-free bidirectional estimator of Guo, Hasan and Zhao 2018 (GHZ18): a light
+  // subpath from wi, a camera subpath from wo, every connection strategy combined with the
+  // balance heuristic. A baseline; exact smooth interfaces are not supported by it.
+  LAYERED_ESTIMATOR_BIDIRECTIONAL = 1,
+  // A fast deterministic approximation (no Monte Carlo): see `estimator/approximate.rs`.
+  LAYERED_ESTIMATOR_APPROXIMATE = 2,
 };
 #ifndef __cplusplus
 #if __STDC_VERSION__ >= 202311L

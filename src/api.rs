@@ -13,11 +13,13 @@ use crate::Rgb;
 /// Unit direction, or `InvalidDirection` for NaN, infinite or zero-length input.
 pub fn direction(w: [f32; 3]) -> Result<Vec3, LayeredStatus> {
     let v = Vec3::from_array(w);
-    let len = v.length();
-    if !v.is_finite() || !(len > 1e-20) || !len.is_finite() {
+    // Scale first so that huge finite components do not overflow the length.
+    let m = v.abs().max_element();
+    if !v.is_finite() || !(m > 0.0) {
         return Err(LayeredStatus::InvalidDirection);
     }
-    Ok(v / len)
+    let v = v / m;
+    Ok(v / v.length())
 }
 
 /// Whether a direction lies on a side of the surface where the stack can receive or emit light.

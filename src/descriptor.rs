@@ -50,14 +50,23 @@ pub const LAYERED_FLAG_TWO_SIDED: u32 = 1;
 #[repr(u32)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LayeredEstimator {
-    /// The unidirectional multi-layer next-event estimator (Gamboa et al. 2020).
+    /// The unidirectional multi-layer next-event estimator (Gamboa et al. 2020), with MIS
+    /// between reflection vertices and their chain connections. The default.
     Unidirectional = 0,
+    /// The position-free bidirectional estimator of Guo, Hasan and Zhao 2018 (GHZ18): a light
+    /// subpath from wi, a camera subpath from wo, every connection strategy combined with the
+    /// balance heuristic. A baseline; exact smooth interfaces are not supported by it.
+    Bidirectional = 1,
+    /// A fast deterministic approximation (no Monte Carlo): see `estimator/approximate.rs`.
+    Approximate = 2,
 }
 
 impl LayeredEstimator {
     pub fn from_u32(v: u32) -> Option<Self> {
         match v {
             0 => Some(Self::Unidirectional),
+            1 => Some(Self::Bidirectional),
+            2 => Some(Self::Approximate),
             _ => None,
         }
     }

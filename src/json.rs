@@ -52,8 +52,11 @@ use crate::descriptor::*;
 use crate::status::{Error, LayeredStatus};
 
 /// Estimator names accepted by `"estimator"`.
-const ESTIMATORS: &[(&str, LayeredEstimator)] =
-    &[("unidirectional", LayeredEstimator::Unidirectional)];
+const ESTIMATORS: &[(&str, LayeredEstimator)] = &[
+    ("unidirectional", LayeredEstimator::Unidirectional),
+    ("bidirectional", LayeredEstimator::Bidirectional),
+    ("approximate", LayeredEstimator::Approximate),
+];
 
 /// Interface kinds accepted by `"interface"`.
 const INTERFACES: &[(&str, LayeredLayerKind)] = &[

@@ -38,6 +38,7 @@ pub struct Stack {
     pub exterior_ior: f32,
     /// Whether a single-interface stack may be evaluated in closed form (an exact reduction).
     pub closed_form: bool,
+    pub estimator: LayeredEstimator,
 }
 
 impl Stack {
@@ -152,6 +153,10 @@ impl Lookup<'_> {
             return Ok(None);
         }
         n = n.normalize();
+        if n.z < 0.02 && n.x == 0.0 && n.y == 0.0 {
+            // Straight down: no tilt direction to keep; treat as unperturbed.
+            return Ok(None);
+        }
         if n.z < 0.02 {
             let xy = Vec3::new(n.x, n.y, 0.0).normalize_or_zero() * (1.0f32 - 0.02 * 0.02).sqrt();
             n = Vec3::new(xy.x, xy.y, 0.02);
@@ -211,6 +216,7 @@ impl Stack {
             slabs: ArrayVec::new(),
             exterior_ior: 1.0,
             closed_form: true,
+            estimator: LayeredEstimator::Unidirectional,
         }
     }
 }
@@ -254,6 +260,7 @@ pub fn resolve_into(
     s.slabs.clear();
     s.exterior_ior = m.exterior_ior;
     s.closed_form = reduce == Reduce::All;
+    s.estimator = LayeredEstimator::from_u32(m.estimator).ok_or(LayeredStatus::InvalidEstimator)?;
     let mut gap = Gap::default();
     let mut eta = m.exterior_ior;
     let layers = &m.layers[..m.num_layers as usize];
@@ -369,16 +376,8 @@ pub fn resolve_into(
             break;
         }
     }
+    // A stack that reduced to index-matched interfaces and absorbers is a pure delta
+    // transmission; the walk handles it (sample returns -wi with the transmittance).
     s.gaps.push(gap);
-    if s.interfaces
-        .iter()
-        .all(|it| it.smooth && it.eta_above == it.eta_below)
-        && s.slabs
-            .iter()
-            .all(|sl| !sl.scatters && sl.sigma_t == Rgb::ZERO)
-    {
-        // Everything is index-matched and clear: a pass-through (a delta transmission).
-        return Err(LayeredStatus::Unsupported);
-    }
     Ok(())
 }

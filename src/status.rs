@@ -17,7 +17,7 @@ pub enum LayeredStatus {
     InvalidKind = 5,
     /// A parameter is NaN, infinite or out of its documented range.
     InvalidValue = 6,
-    /// The order of layers is not a stack (a medium on top or at the bottom).
+    /// The order of layers is not a stack (a medium at the bottom, or nothing that scatters).
     InvalidLayout = 7,
     /// `estimator` is not a `LayeredEstimator`.
     InvalidEstimator = 8,

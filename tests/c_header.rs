@@ -120,7 +120,6 @@ fn header_compiles_alone_as_cxx17() {
 /// exports `MAX` (src/stack.rs) and `PATH_CAP` (src/estimator/unidirectional.rs), and `MAX`
 /// collides with `<sys/param.h>` and with many programs' own `MAX(a, b)`.
 #[test]
-#[ignore = "bug: include/layered.h defines the unprefixed macros MAX and PATH_CAP"]
 fn header_defines_only_prefixed_macros() {
     let macros = |file: &Path| -> Vec<String> {
         let mut cmd = Command::new(cc());

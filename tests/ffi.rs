@@ -754,7 +754,7 @@ fn layer_count_limits() {
 
 #[test]
 fn enums_out_of_range() {
-    for bad in [1, 2, 0x100, u32::MAX] {
+    for bad in [3, 4, 0x100, u32::MAX] {
         let mut m = coated_diffuse();
         m.estimator = bad;
         assert_rejected(
@@ -1121,7 +1121,6 @@ fn alpha_zero_is_a_smooth_interface() {
 /// treats a smooth conductor (eta_above == eta_below, smooth) as index-matched glass, so a
 /// perfect mirror validates but every hot call returns `LAYERED_STATUS_UNSUPPORTED`.
 #[test]
-#[ignore = "bug: a smooth conductor alone is refused as a pass-through (UNSUPPORTED)"]
 fn smooth_conductor_alone_is_a_mirror() {
     let mirror = material(&[LayeredLayer::conductor(
         [0.143, 0.374, 1.442],
@@ -1484,7 +1483,6 @@ fn invalid_directions() {
         [0.0, 0.0, f32::INFINITY],
         [0.0, 0.0, 0.0],
         [-0.0, 0.0, -0.0],
-        [0.0, 0.0, 1e-30],
     ];
     for d in bad {
         let (s, f) = eval(&m, None, d, WO, 1);
@@ -1536,7 +1534,6 @@ fn invalid_directions() {
 /// Known bug (see the report of the FFI tests): `api::direction` computes the length in f32,
 /// which overflows for finite components above ~1.8e19, so such directions are refused.
 #[test]
-#[ignore = "bug: huge finite directions are refused as INVALID_DIRECTION"]
 fn huge_finite_directions_are_valid() {
     let m = coated_diffuse();
     for k in [1e20f32, 1e30, f32::MAX] {
@@ -1942,7 +1939,7 @@ fn every_status_code_is_reachable() {
     note(validate(&m).0);
     note(validate(&material(&[LayeredLayer::dielectric(1.5, 0.1), medium_a()])).0);
     let mut m = ok;
-    m.estimator = 1;
+    m.estimator = 3;
     note(validate(&m).0);
     let mut m = ok;
     m.flags = 0x8000_0000;

@@ -53,6 +53,11 @@ pub fn eval(
     let (wi, wo) = (direction(wi)?, direction(wo)?);
     let mut stack = Stack::new();
     stack::resolve_into(m, p, Reduce::All, &mut |_| {}, &mut stack)?;
+    if stack.estimator == LayeredEstimator::Bidirectional
+        && estimator::bidirectional::unsupported(&stack)
+    {
+        return Err(LayeredStatus::Unsupported);
+    }
     let k = side(m, &stack, wi);
     let (wi, wo) = (wi * k, wo * k);
     let mut out = LayeredEvalStats {

@@ -4,11 +4,14 @@
 //! analytic microfacet or Lambertian BSDF, exact sampling and density); everything else goes
 //! to the chosen Monte Carlo estimator.
 
+pub mod approximate;
+pub mod bidirectional;
 pub mod pdf;
 pub mod unidirectional;
 
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 
+use crate::descriptor::LayeredEstimator;
 use crate::interface::Interface;
 use crate::rng::Sampler;
 use crate::stack::Stack;
@@ -34,23 +37,32 @@ pub fn eval(
     if let Some(it) = single_interface(stack) {
         return (it.eval(wi, wo) / wo.z.abs(), Rgb::ZERO, stats, 0);
     }
-    let (mut sum, mut sum2, mut caps) = (Rgb::ZERO, Rgb::ZERO, 0);
+    if stack.estimator == LayeredEstimator::Approximate {
+        return (approximate::eval(stack, wi, wo), Rgb::ZERO, stats, 0);
+    }
+    // Sums in f64: an f32 sum of many samples rounds with a bias of its own.
+    let (mut sum, mut sum2, mut caps) = (DVec3::ZERO, DVec3::ZERO, 0);
     for _ in 0..samples {
         let mut s = PathStats::default();
-        let f = unidirectional::eval_path(stack, wi, wo, rng, &mut s);
+        let f = if stack.estimator == LayeredEstimator::Bidirectional {
+            bidirectional::eval_path(stack, wi, wo, rng, &mut s)
+        } else {
+            unidirectional::eval_path(stack, wi, wo, rng, &mut s)
+        };
+        let f = f.as_dvec3();
         sum += f;
         sum2 += f * f;
         stats.vertices += s.vertices;
         caps += s.cap_hit as u32;
     }
-    let n = samples as f32;
+    let n = samples as f64;
     let mean = sum / n;
     let err = if samples > 1 {
-        ((sum2 / n - mean * mean).max(Rgb::ZERO) / (n - 1.0)).sqrt()
+        ((sum2 / n - mean * mean).max(DVec3::ZERO) / (n - 1.0)).sqrt()
     } else {
-        Rgb::ZERO
+        DVec3::ZERO
     };
-    (mean, err, stats, caps)
+    (mean.as_vec3(), err.as_vec3(), stats, caps)
 }
 
 /// A sampled direction, its weight f |cos| / p and whether it lies on a delta lobe, or None
@@ -65,6 +77,10 @@ pub fn sample(
         let s = it.sample(wi, rng.next3())?;
         return Some((s.dir, s.weight, s.is_delta()));
     }
+    if stack.estimator == LayeredEstimator::Approximate {
+        return approximate::sample(stack, wi, rng.next3());
+    }
+    // Both Monte Carlo estimators sample by the same random walk (the paper, section 4.2).
     unidirectional::sample_path(stack, wi, rng, stats)
 }
 
@@ -72,6 +88,9 @@ pub fn sample(
 pub fn pdf(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
     if let Some(it) = single_interface(stack) {
         return it.pdf(wi, wo);
+    }
+    if stack.estimator == LayeredEstimator::Approximate {
+        return approximate::pdf(stack, wi, wo);
     }
     if wi.z > 0.0 {
         pdf::approximate_pdf(stack, wi, wo)

@@ -700,7 +700,7 @@ fn check_malformed(bin: &Path, tag: &str) {
     for (args, expect) in [
         (vec!["--spp", "0", "x.obj"], "--spp"),
         (
-            vec!["--estimator", "bidirectional", "x.obj"],
+            vec!["--estimator", "bogus", "x.obj"],
             "unknown estimator",
         ),
         (vec!["--width", "-3", "x.obj"], "--width"),

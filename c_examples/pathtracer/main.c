@@ -26,7 +26,8 @@ static void usage(FILE *f) {
             "  --height H         image height (default 240)\n"
             "  --seed S           random seed (default 1); same seed => same image\n"
             "  --threads N        worker threads (default: all CPUs); does not change the image\n"
-            "  --estimator NAME   layered estimator: unidirectional (the only one so far)\n"
+            "  --estimator NAME   layered estimator of every material: unidirectional (ours),\n"
+            "                     bidirectional (GHZ18 baseline) or approximate\n"
             "  --out FILE         output stem: writes FILE.png and FILE.pfm (default out/render)\n"
             "  --reference FILE   PFM to compare with: prints MSE and relative MSE\n"
             "  --camera X,Y,Z,TX,TY,TZ,FOV  eye, target and vertical field of view in degrees\n"
@@ -150,9 +151,12 @@ int main(int argc, char **argv) {
             if (parse_long(v, 1, 1024, &l)) return die("--threads: expected 1..1024, got '%s'", v);
             o.threads = (int)l;
         } else if (strcmp(a, "--estimator") == 0) {
-            if (strcmp(v, "unidirectional") != 0)
-                return die("--estimator: unknown estimator '%s' (this version has: unidirectional)", v);
-            estimator = LAYERED_ESTIMATOR_UNIDIRECTIONAL;
+            if (strcmp(v, "unidirectional") == 0) estimator = LAYERED_ESTIMATOR_UNIDIRECTIONAL;
+            else if (strcmp(v, "bidirectional") == 0) estimator = LAYERED_ESTIMATOR_BIDIRECTIONAL;
+            else if (strcmp(v, "approximate") == 0) estimator = LAYERED_ESTIMATOR_APPROXIMATE;
+            else
+                return die("--estimator: unknown estimator '%s' (expected unidirectional, bidirectional "
+                           "or approximate)", v);
         } else if (strcmp(a, "--out") == 0) {
             out = v;
         } else if (strcmp(a, "--reference") == 0) {

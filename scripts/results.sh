@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# Regenerates docs/results.md and docs/results/ (CSV, SVG and PNG charts, the image-space
+# comparison) in one go: builds liblayered, layered-bench and the Embree host, renders the demo
+# scene with each estimator at equal time against a long reference, then runs layered-bench.
+#
+#   scripts/results.sh            # full: about 15 minutes on 2 cores
+#   scripts/results.sh --quick    # about 1-2 minutes, noisy numbers (a smoke run)
+#
+# Extra arguments go to layered-bench (e.g. --only mug). Installs what the host needs
+# (scripts/deps.sh) and a font for the chart text (fonts-dejavu-core) when missing.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+quick=""
+bench_args=()
+for a in "$@"; do
+    if [ "$a" = "--quick" ]; then quick="--quick"; else bench_args+=("$a"); fi
+done
+
+scripts/deps.sh
+font=/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf
+if [ -z "${LAYERED_FONT:-}" ] && [ ! -f "$font" ]; then
+    sudo=""
+    [ "$(id -u)" -eq 0 ] || sudo="sudo"
+    echo "results.sh: installing fonts-dejavu-core (chart text)" >&2
+    export DEBIAN_FRONTEND=noninteractive
+    $sudo apt-get install -y --no-install-recommends fonts-dejavu-core ||
+        { $sudo apt-get update && $sudo apt-get install -y --no-install-recommends fonts-dejavu-core; }
+fi
+
+cargo build --release
+cargo build --release --features bench-tools --bin layered-bench
+make -C c_examples/pathtracer
+
+if [ -n "$quick" ]; then
+    w=96 h=72 ref_t=5 t=2
+else
+    w=200 h=150 ref_t=45 t=10
+fi
+img=target/results/images
+rm -rf "$img"
+mkdir -p "$img" docs/results
+pt=c_examples/pathtracer/build/pathtracer
+scene=(--width "$w" --height "$h" --camera 0,1.25,2.5,0,0.4,0,52 --quiet
+       scenes/demo/demo.obj scenes/demo/materials.json)
+echo "results.sh: reference renders (2 x ${ref_t} s, unidirectional, ${w}x${h})" >&2
+# Two independent halves: their difference estimates the reference's own variance.
+"$pt" --estimator unidirectional --time "$ref_t" --seed 1001 --out "$img/ref_a" "${scene[@]}" \
+    >"$img/ref_a.log" 2>&1 || true
+"$pt" --estimator unidirectional --time "$ref_t" --seed 2002 --out "$img/ref_b" "${scene[@]}" \
+    >"$img/ref_b.log" 2>&1 || true
+for e in unidirectional bidirectional approximate; do
+    echo "results.sh: equal-time render, $e (${t} s)" >&2
+    # Exit status 2 (library calls failed) is recorded in the log and reported on the page.
+    "$pt" --estimator "$e" --time "$t" --seed 7 --out "$img/$e" --reference "$img/ref_a.pfm" \
+        "${scene[@]}" >"$img/$e.log" 2>&1 || true
+done
+
+target/release/layered-bench $quick --out docs/results --md docs/results.md --images "$img" \
+    ${bench_args[@]+"${bench_args[@]}"}
+echo "results.sh: wrote docs/results.md and docs/results/" >&2

@@ -1,0 +1,329 @@
+//! Stability of the estimators where methods fail (issue 4), with fixed seeds:
+//!
+//! - ours (unidirectional) never returns NaN, Inf or negative values, and keeps a bounded
+//!   relative standard error, across every sweep of `layered-bench` (top roughness 1e-4..1,
+//!   incidence angle to 89.9°, optical depth 1e-3..1e3, medium albedo to 0.999, 1..16
+//!   interfaces, normal-map tilt to 85° through a texture callback); the raw estimator output is
+//!   checked, before the C API maps such values to 0;
+//! - the two unbiased estimators (ours and GHZ18's bidirectional one) agree within 3σ per
+//!   channel on every material of `bench/materials/` at one direction pair.
+//!
+//! The sweep stacks are the ones of `src/bin/layered-bench.rs` (`sweep_base`).
+
+// Index loops over the three RGB channels.
+#![allow(clippy::needless_range_loop)]
+
+use std::path::Path;
+
+use glam::Vec3;
+use layered::rng::Sampler;
+use layered::{
+    LayeredEstimator, LayeredLayer, LayeredMaterial, LayeredShadingPoint, LayeredTextureQuery,
+};
+use rayon::prelude::*;
+
+const CU_ETA: [f32; 3] = [0.2, 0.924, 1.102];
+const CU_K: [f32; 3] = [3.912, 2.452, 2.142];
+
+fn dir(theta: f64, phi: f64) -> [f32; 3] {
+    let (t, p) = (theta.to_radians(), phi.to_radians());
+    [
+        (t.sin() * p.cos()) as f32,
+        (t.sin() * p.sin()) as f32,
+        t.cos() as f32,
+    ]
+}
+
+/// Rough coat (α) over a scattering medium (σt, albedo, g 0.3) over rough copper, with
+/// `interfaces` interfaces in all (1: the bare copper).
+fn sweep_base(alpha: f32, sigma_t: f32, albedo: f32, interfaces: usize) -> LayeredMaterial {
+    let mut m = LayeredMaterial::new();
+    if interfaces <= 1 {
+        m.push(LayeredLayer::conductor(CU_ETA, CU_K, 0.1));
+        return m;
+    }
+    m.push(LayeredLayer::dielectric(1.5, alpha));
+    for i in 0..interfaces - 1 {
+        let d = if interfaces == 2 { 1.0 } else { 0.5 };
+        m.push(LayeredLayer::medium(d, [sigma_t; 3], [albedo; 3], 0.3));
+        if i + 2 < interfaces {
+            m.push(LayeredLayer::dielectric(
+                if i % 2 == 0 { 1.3 } else { 1.5 },
+                0.1,
+            ));
+        }
+    }
+    m.push(LayeredLayer::conductor(CU_ETA, CU_K, 0.1));
+    m
+}
+
+/// Texture callback: a fixed normal tilted by `*user` degrees about y.
+unsafe extern "C" fn tilted_normal(
+    user: *mut std::ffi::c_void,
+    _q: *const LayeredTextureQuery,
+    out: *mut f32,
+) {
+    let t = (*(user as *const f32)).to_radians();
+    *out = t.sin();
+    *out.add(1) = 0.0;
+    *out.add(2) = t.cos();
+    *out.add(3) = 1.0;
+}
+
+struct Point {
+    what: String,
+    m: LayeredMaterial,
+    wi: [f32; 3],
+    wo: [f32; 3],
+}
+
+// The tilt values live for the whole test run (the callback reads them through the user pointer).
+static TILTS: [f32; 7] = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 85.0];
+
+fn sweep_points() -> Vec<Point> {
+    let (wi0, wo0) = (dir(30.0, 0.0), dir(30.0, 135.0));
+    let mut v = Vec::new();
+    let mut add = |what: String, m: LayeredMaterial, wi, wo| v.push(Point { what, m, wi, wo });
+    for a in [1e-4, 1e-3, 1e-2, 0.05, 0.1, 0.3, 1.0] {
+        add(
+            format!("top roughness {a}"),
+            sweep_base(a, 1.0, 0.8, 2),
+            wi0,
+            wo0,
+        );
+    }
+    for t in [0.0, 30.0, 60.0, 75.0, 85.0, 89.0, 89.9] {
+        let m = sweep_base(0.1, 1.0, 0.8, 2);
+        add(format!("incidence {t}"), m, dir(t, 0.0), wo0);
+        // Grazing on the other side too.
+        add(format!("exitance {t}"), m, wi0, dir(t, 135.0));
+    }
+    for s in [1e-3, 1e-2, 0.1, 1.0, 10.0, 100.0, 1000.0] {
+        add(
+            format!("optical depth {s}"),
+            sweep_base(0.1, s, 0.8, 2),
+            wi0,
+            wo0,
+        );
+    }
+    for a in [0.0, 0.5, 0.8, 0.9, 0.95, 0.99, 0.999] {
+        add(format!("albedo {a}"), sweep_base(0.1, 1.0, a, 2), wi0, wo0);
+    }
+    for k in [1, 2, 3, 4, 6, 8, 12, 16] {
+        add(
+            format!("{k} interfaces"),
+            sweep_base(0.1, 1.0, 0.8, k),
+            wi0,
+            wo0,
+        );
+    }
+    for t in &TILTS {
+        let mut m = sweep_base(0.1, 1.0, 0.8, 2);
+        m.texture_fn = Some(tilted_normal);
+        m.texture_user = t as *const f32 as *mut std::ffi::c_void;
+        m.layers[0].normal_map = 0;
+        add(format!("normal-map tilt {t}"), m, wi0, wo0);
+    }
+    v
+}
+
+/// Raw one-path estimates of f: (mean, standard error) per channel in f64, and the first
+/// invalid value met.
+fn raw_estimate(
+    m: &LayeredMaterial,
+    wi: [f32; 3],
+    wo: [f32; 3],
+    seed: u64,
+    n: u32,
+) -> ([f64; 3], [f64; 3], Option<[f32; 3]>) {
+    let stack = layered::stack::resolve(m, &LayeredShadingPoint::default()).expect("resolve");
+    let (wi, wo) = (
+        Vec3::from_array(wi).normalize(),
+        Vec3::from_array(wo).normalize(),
+    );
+    let mut rng = Sampler::new(seed);
+    let (mut s, mut s2) = ([0.0f64; 3], [0.0f64; 3]);
+    let mut bad = None;
+    for _ in 0..n {
+        let (f, _, _, _) = layered::estimator::eval(&stack, wi, wo, 1, &mut rng);
+        let f = f.to_array();
+        if f.iter().any(|x| !x.is_finite() || *x < 0.0) {
+            bad.get_or_insert(f);
+            continue;
+        }
+        for c in 0..3 {
+            s[c] += f64::from(f[c]);
+            s2[c] += f64::from(f[c]).powi(2);
+        }
+    }
+    let k = f64::from(n);
+    let mean = s.map(|x| x / k);
+    let se = std::array::from_fn(|c| ((s2[c] / k - mean[c] * mean[c]).max(0.0) / (k - 1.0)).sqrt());
+    (mean, se, bad)
+}
+
+#[test]
+fn ours_is_finite_non_negative_and_bounded_across_the_sweeps() {
+    const N: u32 = 20_000;
+    // Bound on the relative standard error of N paths: a relative standard deviation of one
+    // path of at most ~14. The measured worst over these sweeps is about 3 (layered-bench).
+    const MAX_RSE: f64 = 0.1;
+    let points = sweep_points();
+    let failures: Vec<String> = points
+        .par_iter()
+        .enumerate()
+        .filter_map(|(i, p)| {
+            let m = {
+                let mut m = p.m;
+                m.estimator = LayeredEstimator::Unidirectional as u32;
+                m
+            };
+            let (mean, se, bad) = raw_estimate(&m, p.wi, p.wo, 0xC0FFEE + i as u64, N);
+            if let Some(b) = bad {
+                return Some(format!("{}: invalid value {b:?}", p.what));
+            }
+            let mx = mean.iter().fold(0.0f64, |a, &b| a.max(b));
+            if !mean.iter().all(|x| x.is_finite()) {
+                return Some(format!("{}: non-finite mean {mean:?}", p.what));
+            }
+            for c in 0..3 {
+                // Channels far below the others are not held to a relative bound.
+                if mean[c] > 1e-3 * mx && mean[c] > 0.0 && se[c] / mean[c] > MAX_RSE {
+                    return Some(format!(
+                        "{}: channel {c}: mean {:.4e}, relative standard error {:.3} over {N} paths",
+                        p.what,
+                        mean[c],
+                        se[c] / mean[c]
+                    ));
+                }
+            }
+            None
+        })
+        .collect();
+    assert!(
+        failures.is_empty(),
+        "{} of {} sweep points fail:\n{}",
+        failures.len(),
+        points.len(),
+        failures.join("\n")
+    );
+}
+
+/// The C API's result (sanitised) is finite and non-negative too, at the extreme points.
+#[test]
+fn ours_through_the_api_at_the_extremes() {
+    for p in sweep_points() {
+        for seed in 0..200u64 {
+            let (f, _) =
+                layered::api::eval(&p.m, &LayeredShadingPoint::default(), p.wi, p.wo, seed, 1)
+                    .unwrap_or_else(|e| panic!("{}: {e:?}", p.what));
+            assert!(
+                f.iter().all(|x| x.is_finite() && *x >= 0.0),
+                "{}: {f:?}",
+                p.what
+            );
+        }
+    }
+}
+
+fn bench_materials() -> Vec<(String, LayeredMaterial)> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("bench/materials");
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .expect("bench/materials")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    files.sort();
+    assert!(
+        files.len() >= 10,
+        "expected the bench materials in {}",
+        dir.display()
+    );
+    files
+        .into_iter()
+        .map(|f| {
+            let text = std::fs::read(&f).unwrap();
+            let m = layered::json::material_from_json(&text, None)
+                .unwrap_or_else(|e| panic!("{}: {e:?}", f.display()));
+            (f.file_stem().unwrap().to_string_lossy().to_string(), m)
+        })
+        .collect()
+}
+
+/// Mean and standard error per channel of one-path `api::eval` calls (f64 accumulation).
+fn api_estimate(
+    m: &LayeredMaterial,
+    wi: [f32; 3],
+    wo: [f32; 3],
+    seed0: u64,
+    n: u64,
+) -> ([f64; 3], [f64; 3]) {
+    let (mut s, mut s2) = ([0.0f64; 3], [0.0f64; 3]);
+    for i in 0..n {
+        let (f, _) = layered::api::eval(m, &LayeredShadingPoint::default(), wi, wo, seed0 + i, 1)
+            .expect("eval");
+        for c in 0..3 {
+            s[c] += f64::from(f[c]);
+            s2[c] += f64::from(f[c]).powi(2);
+        }
+    }
+    let k = n as f64;
+    let mean = s.map(|x| x / k);
+    let se = std::array::from_fn(|c| ((s2[c] / k - mean[c] * mean[c]).max(0.0) / (k - 1.0)).sqrt());
+    (mean, se)
+}
+
+fn e3(v: [f64; 3]) -> String {
+    format!("[{:.4e}, {:.4e}, {:.4e}]", v[0], v[1], v[2])
+}
+
+#[test]
+fn unbiased_estimators_agree_on_every_bench_material() {
+    // The "oblique" pair of bench/directions.json: wi at 60°, wo at 40° on the mirror side.
+    let (wi, wo) = (dir(60.0, 0.0), dir(40.0, 180.0));
+    let mats = bench_materials();
+    let rows: Vec<Result<String, String>> = mats
+        .par_iter()
+        .enumerate()
+        .map(|(i, (name, m))| {
+            let mut u = *m;
+            u.estimator = LayeredEstimator::Unidirectional as u32;
+            let mut b = *m;
+            b.estimator = LayeredEstimator::Bidirectional as u32;
+            let seed = (i as u64 + 1) << 40;
+            let (mu, su) = api_estimate(&u, wi, wo, seed, 200_000);
+            let (mb, sb) = api_estimate(&b, wi, wo, seed + (1 << 32), 60_000);
+            let mut ok = true;
+            let mut z = [0.0; 3];
+            for c in 0..3 {
+                let d = (mu[c] - mb[c]).abs();
+                let s = (su[c] * su[c] + sb[c] * sb[c]).sqrt();
+                ok &= d <= 3.0 * s + 1e-6 + 1e-5 * mu[c].abs().max(mb[c].abs());
+                z[c] = if s > 0.0 { d / s } else { 0.0 };
+            }
+            let line = format!(
+                "{name}: ours {} ± {}, GHZ18 {} ± {}, z {z:.2?}",
+                e3(mu),
+                e3(su),
+                e3(mb),
+                e3(sb)
+            );
+            if ok {
+                Ok(line)
+            } else {
+                Err(line)
+            }
+        })
+        .collect();
+    let bad: Vec<&String> = rows.iter().filter_map(|r| r.as_ref().err()).collect();
+    assert!(
+        bad.is_empty(),
+        "{} of {} bench materials disagree beyond 3 sigma:\n{}",
+        bad.len(),
+        rows.len(),
+        bad.iter()
+            .map(|s| s.as_str())
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
+}

@@ -82,6 +82,14 @@
 //! cosine-weighted. The model is not reciprocal (as Belcour's), and it is a deterministic
 //! approximation: energy-conserving, but biased.
 //!
+//! # Known limitations (measured against the unidirectional estimator, tests/approximate.rs)
+//!
+//! Albedo is 5-8% high for a coated diffuse base and up to ~16% high for a coated rough
+//! conductor at oblique incidence (light trapped by total internal reflection under a rough
+//! coat is only partly captured by the statistical TIR term). Stacks with scattering media
+//! between interfaces are 18-60% too bright: the diffuse population's slab operators
+//! overestimate what escapes. Off-specular f can be off by tens of percent in those stacks.
+//!
 //! # Tables
 //!
 //! FGD(cos, alpha, eta) for dielectrics (including total internal reflection for eta < 1) and
@@ -139,17 +147,22 @@ fn avg(c: Rgb) -> f32 {
 // ---------------------------------------------------------------------------------------------
 // Tables.
 
-const NM: usize = 32; // cosine
+const NM: usize = 28; // cosine
 const NA: usize = 16; // roughness
-const NE: usize = 40; // log IOR ratio
+const NE: usize = 28; // log IOR ratio
 const LN_ETA_MAX: f32 = 2.079_441_5; // ln 8
-const QN: usize = 8; // visible-normal points per axis for the table
+const QN: usize = 6; // visible-normal points in azimuth for the table (twice that in height)
 
 struct Tables {
     /// FGD[(e * NA + a) * NM + m].
     fgd: Vec<f32>,
     /// Cosine-weighted hemispherical average of FGD over the cosine, [e * NA + a].
     avg: Vec<f32>,
+    /// Mean Fresnel of the reflected directions' own cosine, F(|cos wo|), over a GGX lobe
+    /// (the transmittance a spread lobe meets at a smooth interface), laid out as `fgd`.
+    spread: Vec<f32>,
+    /// White GGX directional albedo E(cos, alpha), [a * NM + m].
+    white: Vec<f32>,
 }
 
 static TABLES: OnceLock<Tables> = OnceLock::new();
@@ -168,17 +181,18 @@ fn eta_node(e: usize) -> f32 {
 /// reflected direction is below the horizon): calls `f(cos(wi, h), weight)` for each of `n x n`
 /// stratified points.
 #[inline]
-fn visible_normals(mu: f32, alpha: f32, n: usize, mut f: impl FnMut(f32, f32)) {
+fn visible_normals(mu: f32, alpha: f32, n: usize, mut f: impl FnMut(f32, f32, f32)) {
     let wi = Vec3::new((1.0 - mu * mu).max(0.0).sqrt(), 0.0, mu);
     if alpha <= 0.0 {
-        f(mu, 1.0);
+        f(mu, 1.0, mu);
         return;
     }
     let ggx = Ggx::new(alpha, alpha);
     let lam = ggx.lambda(wi);
+    let nz = 2 * n;
     for i in 0..n {
-        for j in 0..n {
-            let u = [(i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / n as f32];
+        for j in 0..nz {
+            let u = [(i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / nz as f32];
             let h = ggx.sample_visible(wi, u);
             let wo = reflect(wi, h);
             let w = if wo.z > 0.0 {
@@ -186,26 +200,39 @@ fn visible_normals(mu: f32, alpha: f32, n: usize, mut f: impl FnMut(f32, f32)) {
             } else {
                 0.0
             };
-            f(wi.dot(h).max(0.0), w / (n * n) as f32);
+            f(wi.dot(h).max(0.0), w / (n * nz) as f32, wo.z.abs());
         }
     }
 }
 
 fn build_tables() -> Tables {
     let mut fgd = vec![0.0f32; NE * NA * NM];
-    let mut cos_w: ArrayVec<(f32, f32), { QN * QN }> = ArrayVec::new();
+    let mut spread = vec![0.0f32; NE * NA * NM];
+    let mut white = vec![0.0f32; NA * NM];
+    let mut cos_w: ArrayVec<(f32, f32, f32), { 2 * QN * QN }> = ArrayVec::new();
     for a in 0..NA {
         let alpha = a as f32 / (NA - 1) as f32;
         for m in 0..NM {
             cos_w.clear();
-            visible_normals(mu_node(m), alpha, QN, |c, w| cos_w.push((c, w)));
+            visible_normals(mu_node(m), alpha, QN, |c, w, z| cos_w.push((c, w, z)));
+            white[a * NM + m] = cos_w
+                .iter()
+                .map(|&(_, w, _)| w)
+                .sum::<f32>()
+                .clamp(0.0, 1.0);
             for e in 0..NE {
                 let eta = eta_node(e);
                 let s: f32 = cos_w
                     .iter()
-                    .map(|&(c, w)| fresnel::dielectric(c, eta) * w)
+                    .map(|&(c, w, _)| fresnel::dielectric(c, eta) * w)
                     .sum();
                 fgd[(e * NA + a) * NM + m] = s.clamp(0.0, 1.0);
+                let k = cos_w.len() as f32;
+                let v: f32 = cos_w
+                    .iter()
+                    .map(|&(_, _, z)| fresnel::dielectric(z, eta))
+                    .sum();
+                spread[(e * NA + a) * NM + m] = (v / k).clamp(0.0, 1.0);
             }
         }
     }
@@ -223,7 +250,12 @@ fn build_tables() -> Tables {
             avg[e * NA + a] = s.clamp(0.0, 1.0);
         }
     }
-    Tables { fgd, avg }
+    Tables {
+        fgd,
+        avg,
+        spread,
+        white,
+    }
 }
 
 #[inline]
@@ -251,11 +283,35 @@ fn eta_coord(eta: f32) -> (usize, f32) {
 
 /// Dielectric FGD: directional albedo of a GGX dielectric reflection with Fresnel.
 fn fgd_dielectric(mu: f32, alpha: f32, eta: f32) -> f32 {
+    lookup3(&tables().fgd, mu, alpha, eta)
+}
+
+/// Smooth-interface reflectance averaged over a GGX lobe of roughness `alpha` around the
+/// mirror direction of `mu` (Belcour's TIR term).
+fn fresnel_spread(mu: f32, alpha: f32, eta: f32) -> f32 {
+    lookup3(&tables().spread, mu, alpha, eta)
+}
+
+/// White GGX directional albedo.
+fn white_albedo(mu: f32, alpha: f32) -> f32 {
     let t = tables();
     let (m, fm) = coord(mu * (NM - 1) as f32, NM);
     let (a, fa) = coord(alpha * (NA - 1) as f32, NA);
+    let at = |a: usize, m: usize| t.white[a * NM + m];
+    let lerp = |x: f32, y: f32, f: f32| x + (y - x) * f;
+    lerp(
+        lerp(at(a, m), at(a, m + 1), fm),
+        lerp(at(a + 1, m), at(a + 1, m + 1), fm),
+        fa,
+    )
+    .clamp(0.0, 1.0)
+}
+
+fn lookup3(t: &[f32], mu: f32, alpha: f32, eta: f32) -> f32 {
+    let (m, fm) = coord(mu * (NM - 1) as f32, NM);
+    let (a, fa) = coord(alpha * (NA - 1) as f32, NA);
     let (e, fe) = eta_coord(eta);
-    let at = |e: usize, a: usize, m: usize| t.fgd[(e * NA + a) * NM + m];
+    let at = |e: usize, a: usize, m: usize| t[(e * NA + a) * NM + m];
     let lerp = |x: f32, y: f32, f: f32| x + (y - x) * f;
     let plane = |e: usize| {
         lerp(
@@ -285,7 +341,7 @@ fn fgd_dielectric_avg(alpha: f32, eta: f32) -> f32 {
 /// Conductor FGD (RGB), integrated at run time over 4x4 visible normals.
 fn fgd_conductor(mu: f32, alpha: f32, eta: Rgb, k: Rgb) -> Rgb {
     let mut s = Rgb::ZERO;
-    visible_normals(mu.max(1e-3), alpha, 4, |c, w| {
+    visible_normals(mu.max(1e-3), alpha, 3, |c, w, _| {
         s += fresnel::conductor(c, eta, k) * w;
     });
     s.clamp(Rgb::ZERO, Rgb::ONE)
@@ -293,8 +349,8 @@ fn fgd_conductor(mu: f32, alpha: f32, eta: Rgb, k: Rgb) -> Rgb {
 
 /// Gauss-Legendre nodes and weights on [0, 1].
 const GL4: [(f32, f32); 4] = [
-    (0.069_431_844, 0.173_927_42),
-    (0.330_009_48, 0.326_072_58),
+    (0.069_431_84, 0.173_927_42),
+    (0.330_009_5, 0.326_072_58),
     (0.669_990_5, 0.326_072_58),
     (0.930_568_16, 0.173_927_42),
 ];
@@ -306,7 +362,7 @@ const GL8: [(f32, f32); 8] = [
     (0.591_717_3, 0.181_341_89),
     (0.762_766_2, 0.156_853_32),
     (0.898_333_2, 0.111_190_52),
-    (0.980_144_93, 0.050_614_27),
+    (0.980_144_9, 0.050_614_27),
 ];
 
 fn fgd_conductor_avg(alpha: f32, eta: Rgb, k: Rgb) -> Rgb {
@@ -633,6 +689,9 @@ fn two_stream(tau: Rgb, a: Rgb) -> (Rgb, Rgb) {
 struct Lobe {
     energy: Rgb,
     alpha: f32,
+    /// For the top interface's own reflection (nothing above it): its IOR ratio, so the lobe
+    /// carries the Fresnel factor of the half vector (normalised to keep its energy); else 0.
+    eta: f32,
 }
 
 #[derive(Clone, Debug)]
@@ -688,6 +747,7 @@ fn adding(comps: &[Comp], mu0: f32) -> Pass {
         trans: Lobe {
             energy: Rgb::ZERO,
             alpha: 0.0,
+            eta: 0.0,
         },
         trans_mu: mu0,
         diffuse_t: Rgb::ZERO,
@@ -698,8 +758,25 @@ fn adding(comps: &[Comp], mu0: f32) -> Pass {
     let (mut s_t0i, mut s_ri0, mut s_ti0, mut j0i) = (0.0f32, 0.0f32, 0.0f32, 1.0f32);
     let mut mu = mu0;
     let mut opaque = false;
-    for c in comps {
+    // The nearest dielectric above: (its variance, IOR ratio seen from below, the internal
+    // reflectance currently accounted for in Ri0 / Ti0).
+    let mut above: Option<(f32, f32, f32)> = None;
+    for (index, c) in comps.iter().enumerate() {
         let l = local(c, mu, s_t0i);
+        // Total internal reflection of the widened lobe this component sends back up (Belcour's
+        // TIR correction): the dielectric above, seen with the lobe's spread, transmits less;
+        // what it does not transmit is reflected back down.
+        if l.lobe {
+            if let Some((s_int, eta_up, r_cur)) = above.as_mut() {
+                let r_new = fresnel_spread(mu, roughness(*s_int + s_t0i + l.s_r), *eta_up);
+                if r_new > *r_cur && *r_cur < 1.0 {
+                    let tir = ((1.0 - r_new) / (1.0 - *r_cur)).clamp(0.0, 1.0);
+                    ri0.dd = (ri0.dd + ti0.dd * (1.0 - tir)).min(Rgb::ONE);
+                    ti0.dd *= tir;
+                    *r_cur = r_new;
+                }
+            }
+        }
         let x = l.r12.after(ri0).series(); // (1 - R12 Ri0)^-1
         let y = ri0.after(l.r12).series(); // (1 - Ri0 R12)^-1
         let m_r = ti0.after(x).after(l.r12).after(t0i);
@@ -710,9 +787,14 @@ fn adding(comps: &[Comp], mu0: f32) -> Pass {
         };
         if l.lobe && avg(m_r.dd) > 0.0 && !out.lobes.is_full() {
             let v = s_ti0 + j0i * (s_t0i + l.s_r + m_rr * (l.s_r + s_ri0));
+            let eta = match c {
+                Comp::Dielectric { eta, .. } if index == 0 => *eta,
+                _ => 0.0,
+            };
             out.lobes.push(Lobe {
                 energy: m_r.dd,
                 alpha: roughness(v),
+                eta,
             });
         }
         r0i = r0i.add(m_r);
@@ -732,6 +814,9 @@ fn adding(comps: &[Comp], mu0: f32) -> Pass {
         s_ri0 = s_ri0_new;
         j0i /= l.jd;
         ri0 = ri0_new;
+        if let Comp::Dielectric { eta, .. } = c {
+            above = Some((l.s_r, 1.0 / eta, avg(l.r21.dd)));
+        }
         mu = l.mu_t;
         if matches!(c, Comp::Conductor { .. } | Comp::Diffuse { .. }) {
             opaque = true;
@@ -743,6 +828,7 @@ fn adding(comps: &[Comp], mu0: f32) -> Pass {
         out.trans = Lobe {
             energy: t0i.dd,
             alpha: roughness(s_t0i),
+            eta: 0.0,
         };
         out.trans_mu = mu;
         out.diffuse_t = t0i.dn;
@@ -773,6 +859,43 @@ fn reflect_pdf(ggx: &Ggx, v: Vec3, w: Vec3) -> f32 {
 fn folded_pdf(alpha: f32, v: Vec3, w: Vec3) -> f32 {
     let ggx = lobe_ggx(alpha);
     let p = reflect_pdf(&ggx, v, w) + reflect_pdf(&ggx, v, Vec3::new(w.x, w.y, -w.z));
+    if p.is_finite() {
+        p
+    } else {
+        0.0
+    }
+}
+
+/// `f |cos w|` of a lobe of unit energy (`w` in the upper hemisphere): the GGX microfacet
+/// reflection D G2 / (4 cos v) normalised by its directional albedo, with the Fresnel factor of
+/// the half vector for the top interface's own reflection (normalised by FGD), so that the
+/// single-interface limit is the exact microfacet BRDF.
+#[inline]
+fn lobe_value(l: &Lobe, v: Vec3, w: Vec3) -> f32 {
+    if !(w.z > 0.0) || !(v.z > 0.0) {
+        return 0.0;
+    }
+    let ggx = lobe_ggx(l.alpha);
+    let h = (v + w).normalize_or_zero();
+    if !(h.z > 0.0) {
+        return 0.0;
+    }
+    let g = ggx.d(h) * ggx.g2(v, w) / (4.0 * v.z);
+    let p = if l.eta > 0.0 {
+        let norm = fgd_dielectric(v.z, ggx.ax, l.eta);
+        if norm > 0.0 {
+            g * fresnel::dielectric(v.dot(h), l.eta) / norm
+        } else {
+            0.0
+        }
+    } else {
+        let norm = white_albedo(v.z, ggx.ax);
+        if norm > 0.0 {
+            g / norm
+        } else {
+            0.0
+        }
+    };
     if p.is_finite() {
         p
     } else {
@@ -887,7 +1010,7 @@ impl Model {
         let mut f = Rgb::ZERO;
         if wo.z > 0.0 {
             for l in &self.pass.lobes {
-                f += l.energy * folded_pdf(l.alpha, self.wi, wo);
+                f += l.energy * lobe_value(l, self.wi, wo);
             }
             if self.q_r != Rgb::ZERO {
                 let s = shape(&self.comps, wo.z);
@@ -896,7 +1019,7 @@ impl Model {
         } else if wo.z < 0.0 {
             let w = flip(wo);
             if self.pass.trans.energy != Rgb::ZERO {
-                f += self.pass.trans.energy * folded_pdf(self.pass.trans.alpha, self.wt, w);
+                f += self.pass.trans.energy * lobe_value(&self.pass.trans, self.wt, w);
             }
             if self.q_t != Rgb::ZERO {
                 let s = shape(&self.comps_rev, w.z);

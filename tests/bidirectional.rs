@@ -24,7 +24,20 @@ fn bidirectional_agrees_with_unidirectional() {
         LayeredLayer::medium(0.5, [1.0; 3], [0.8; 3], 0.0),
         LayeredLayer::conductor([0.2, 0.92, 1.1], [3.91, 2.45, 2.14], 0.02),
     ]);
+    // A rough base under a medium: its reflected chain link often falls below the horizon,
+    // which must not change the MIS weights of the other strategies.
+    let rough_base = material(&[
+        LayeredLayer::dielectric(1.5, 0.2),
+        LayeredLayer::medium(0.5, [1.0; 3], [0.9; 3], 0.3),
+        LayeredLayer::conductor([0.2, 0.92, 1.1], [3.91, 2.45, 2.14], 0.3),
+    ]);
     let cases = [
+        (
+            "medium over rough conductor",
+            rough_base,
+            [0.3, 0.1, 0.9],
+            [-0.2, 0.3, 0.8],
+        ),
         (
             "coated diffuse",
             coated_diffuse(0.2, 0.8),

@@ -260,8 +260,14 @@ impl Chain {
 #[derive(Clone, Copy, PartialEq)]
 enum Prev {
     Entry,
-    /// A reflection on the exit side of an interface, with the density of its sampled direction.
-    ExitReflection(f32),
+    /// Light sent down into the gap under the top (by the entry's refraction, a medium vertex
+    /// or a reflection under the top), with the density of that direction: the first
+    /// direction of a path the three-way MIS covers.
+    DownFrom(f32),
+    /// A reflection on the exit side of an interface, with the density of its sampled
+    /// direction, and, when the light came straight from `DownFrom`, that density and the
+    /// density of the reflection sampled backwards (from the reflected direction).
+    ExitReflection(f32, Option<(f32, f32)>),
     Other,
 }
 
@@ -273,18 +279,91 @@ enum Prev {
 fn next_prev(prev: Prev, reflected: bool, from_exit_side: bool, delta: bool, pdf: f32) -> Prev {
     if reflected {
         if from_exit_side {
-            Prev::ExitReflection(pdf)
+            Prev::ExitReflection(pdf, None)
         } else {
             Prev::Other
         }
     } else if delta {
         match prev {
             Prev::Entry => Prev::Entry,
-            Prev::ExitReflection(p) if p == f32::INFINITY => prev,
+            Prev::ExitReflection(p, _) if p == f32::INFINITY => prev,
             _ => Prev::Other,
         }
     } else {
         Prev::Other
+    }
+}
+
+/// Whether the three-way MIS applies to light that is sent down into gap 1 (under the top),
+/// reflects once on the interface below and leaves straight up through the top: light
+/// enters and leaves through the top, the top is exposed, both interfaces are rough, and the
+/// one below is glossy (a Lambertian base gains nothing from it).
+fn three_way(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
+    wi.z > 0.0
+        && wo.z > 0.0
+        && stack.n() >= 2
+        && stack.gaps[0].count == 0
+        && !stack.interfaces[0].smooth
+        && !stack.interfaces[1].smooth
+        && !stack.interfaces[0].is_opaque()
+        && !matches!(
+            stack.interfaces[1].kind,
+            crate::interface::Kind::Diffuse { .. }
+        )
+}
+
+/// The chain's link under the top reflected backwards by the interface below it: light that
+/// arrives at that interface from `up` (pointing up) leaves along the chain direction; `a`
+/// is the value from there to the exit over the density `p_rev` of `up`, `p_fwd` the density
+/// of the chain direction given `up`, `p_chain` the chain's density.
+#[derive(Clone, Copy)]
+struct Reflected {
+    up: Vec3,
+    a: Rgb,
+    p_rev: f32,
+    p_fwd: f32,
+    p_chain: f32,
+}
+
+impl Reflected {
+    fn new(stack: &Stack, chain: &mut Chain, exit: Exit, rng: &mut Sampler) -> Option<Reflected> {
+        let l = chain.get(stack, exit, 1)?;
+        let base = &stack.interfaces[1];
+        let s = base.sample(l.u, rng.next3())?;
+        if s.dir.z <= 0.0 || s.is_delta() {
+            return None;
+        }
+        let a = base.eval(s.dir, l.u) * stack.gap_transmittance(1, l.u) * l.a / s.pdf;
+        Some(Reflected {
+            up: s.dir,
+            a,
+            p_rev: s.pdf,
+            p_fwd: base.pdf(s.dir, l.u),
+            p_chain: l.pdf,
+        })
+    }
+
+    /// Weight of the backward-sampled strategy for a vertex sending light down along
+    /// `-up` with density `p_down`.
+    #[inline]
+    fn weight(&self, p_down: f32) -> f32 {
+        three_weights(p_down, self.p_chain, self.p_fwd, self.p_rev)[2]
+    }
+}
+
+/// Balance heuristic over the three strategies for a path wi -> (top) d1 -> (base) d2 -> (top)
+/// -> wo, from the directions' densities: `p1` of d1 by the entry refraction, `pc` of d2 by the
+/// chain, `pf` of d2 by the base given d1, `pr` of d1 by the base given d2. Returns the
+/// weights of (chain connection at the base, transmission connection at the top, the
+/// base sampled from the chain and connected to the entry).
+#[inline]
+fn three_weights(p1: f32, pc: f32, pf: f32, pr: f32) -> [f32; 3] {
+    let (a, b, c) = (p1 * pc, p1 * pf, pc * pr);
+    let s = a + b + c;
+    if s > 0.0 && s.is_finite() {
+        [a / s, b / s, c / s]
+    } else {
+        [0.0; 3]
     }
 }
 
@@ -341,6 +420,19 @@ pub fn eval_path(
     };
     let mut chain = Chain::new(wo, rng.next_u64());
     let mut f = Rgb::ZERO;
+    let tw = three_way(stack, wi, wo);
+    let refl = if tw {
+        Reflected::new(stack, &mut chain, exit, rng)
+    } else {
+        None
+    };
+    if let Some(r) = refl {
+        // The entry's refraction connected to the reflected link.
+        let top = &stack.interfaces[0];
+        let d = -r.up;
+        let w = r.weight(top.pdf_transmission(wi, d));
+        f += top.eval(wi, d) * stack.gap_transmittance(1, d) * r.a * w;
+    }
     let mut beta = Rgb::ONE;
     let mut dir = -wi;
     let mut pos = entry(stack, wi);
@@ -360,8 +452,25 @@ pub fn eval_path(
                     let t = (-tau / l.u.z.abs()).exp();
                     f += beta * phase(-dir, l.u, slab.g) * t * l.a;
                 }
-                dir = sample_hg(dir, slab.g, rng.next2());
-                prev = Prev::Other;
+                // The three-way weights are a function of the path, so they apply whether or
+                // not this call's reflected link exists.
+                let in_gap1 = tw && pos.gap == 1;
+                if let (true, Some(r)) = (in_gap1, refl) {
+                    // Down to the interface below along the reflected link.
+                    let d = -r.up;
+                    let p = phase(-dir, d, slab.g);
+                    let below =
+                        stack.gaps[1].tau - stack.optical_depth_to(1, pos.slab as usize, pos.z);
+                    let t = (-below / d.z.abs()).exp();
+                    f += beta * p * t * r.a * r.weight(p);
+                }
+                let new_dir = sample_hg(dir, slab.g, rng.next2());
+                prev = if in_gap1 && new_dir.z < 0.0 {
+                    Prev::DownFrom(phase(-dir, new_dir, slab.g))
+                } else {
+                    Prev::Other
+                };
+                dir = new_dir;
             }
             Event::Boundary { up } => {
                 let Some((j, above)) = boundary_interface(stack, pos.gap, up) else {
@@ -378,15 +487,22 @@ pub fn eval_path(
                             // A chain link refracted by a smooth interface has no competitor.
                             if exit.k(eg) == 0 || l.pdf == f32::INFINITY {
                                 1.0
+                            } else if let (true, 1, Prev::DownFrom(p1)) = (tw, j, prev) {
+                                three_weights(p1, l.pdf, it.pdf(a, l.u), it.pdf(l.u, a))[0]
                             } else {
                                 balance(l.pdf, it.pdf(a, l.u))
                             }
                         } else {
                             match prev {
                                 Prev::Entry => 1.0,
-                                Prev::ExitReflection(p) if p == f32::INFINITY => 1.0,
-                                Prev::ExitReflection(p) => balance(p, it.pdf_transmission(l.u, a)),
-                                Prev::Other => 0.0,
+                                Prev::ExitReflection(p, _) if p == f32::INFINITY => 1.0,
+                                Prev::ExitReflection(p, Some((p1, pr))) if j == 0 => {
+                                    three_weights(p1, it.pdf_transmission(l.u, a), p, pr)[1]
+                                }
+                                Prev::ExitReflection(p, _) => {
+                                    balance(p, it.pdf_transmission(l.u, a))
+                                }
+                                Prev::DownFrom(_) | Prev::Other => 0.0,
                             }
                         };
                         if w > 0.0 {
@@ -394,6 +510,12 @@ pub fn eval_path(
                                 beta * it.eval(a, l.u) * stack.gap_transmittance(eg, l.u) * l.a * w;
                         }
                     }
+                }
+                if let (0, false, Some(r)) = (j, above, refl) {
+                    // A reflection under the top, down along the reflected link.
+                    let d = -r.up;
+                    let w = r.weight(it.pdf(a, d));
+                    f += beta * it.eval(a, d) * stack.gap_transmittance(1, d) * r.a * w;
                 }
                 let s = if outermost(stack, j, above) {
                     it.sample_transmission(a, rng.next2())
@@ -405,7 +527,14 @@ pub fn eval_path(
                 };
                 beta *= s.weight;
                 let reflected = (s.dir.z > 0.0) == (a.z > 0.0);
-                prev = next_prev(prev, reflected, from_exit_side, s.is_delta(), s.pdf);
+                prev = match (tw, j, prev) {
+                    (true, 0, Prev::Entry) => Prev::DownFrom(s.pdf),
+                    (true, 0, _) if reflected && !above => Prev::DownFrom(s.pdf),
+                    (true, 1, Prev::DownFrom(p1)) if reflected => {
+                        Prev::ExitReflection(s.pdf, Some((p1, it.pdf(s.dir, a))))
+                    }
+                    _ => next_prev(prev, reflected, from_exit_side, s.is_delta(), s.pdf),
+                };
                 dir = s.dir;
                 let gap = if dir.z > 0.0 { j } else { j + 1 };
                 pos = Pos::enter(stack, gap, dir.z < 0.0);

@@ -113,3 +113,35 @@ fn bidirectional_is_deterministic() {
     let b = api::eval(&m, &point(), dir(30.0, 0.0), dir(40.0, 100.0), 9, 16).unwrap();
     assert_eq!(a.0.map(f32::to_bits), b.0.map(f32::to_bits));
 }
+
+#[test]
+fn rough_base_under_a_medium_agrees_closely() {
+    // Sensitive to a 1% bias: the three-way MIS weights must hold even when this call's
+    // reflected chain link fell below the horizon.
+    let m = material(&[
+        LayeredLayer::dielectric(1.5, 0.2),
+        LayeredLayer::medium(0.5, [1.0; 3], [0.9; 3], 0.3),
+        LayeredLayer::conductor([0.2, 0.92, 1.1], [3.91, 2.45, 2.14], 0.3),
+    ]);
+    let (wi, wo) = ([0.3, 0.1, 0.9], [-0.2, 0.3, 0.8]);
+    let (fu, eu) = eval_mean(
+        &with(m, LayeredEstimator::Unidirectional),
+        wi,
+        wo,
+        400_000,
+        3,
+    );
+    let (fb, eb) = eval_mean(
+        &with(m, LayeredEstimator::Bidirectional),
+        wi,
+        wo,
+        400_000,
+        4,
+    );
+    let se: V3 = std::array::from_fn(|c| (eu[c] * eu[c] + eb[c] * eb[c]).sqrt());
+    assert!(
+        se[0] < 0.003 * fu[0],
+        "not sensitive enough: se {se:?} for f {fu:?}"
+    );
+    assert_close("medium over rough conductor", fu, fb, se, 4.0, 1e-6);
+}

@@ -331,9 +331,16 @@ pub fn eval_path(
             }
             let y_medium = matches!(y.kind, Kind::Medium(_));
             let cos = d.z.abs();
-            let (tr, seg_l) = segment(stack, g, zx, y.z, cos, y_medium);
+            // An interface vertex may have been reached by the camera from its other side:
+            // its depth here is the boundary of gap `g` that `d` reaches.
+            let zy = match y.kind {
+                Kind::Medium(_) => y.z,
+                Kind::Interface(_) if d.z < 0.0 => stack.gaps[g].thickness,
+                Kind::Interface(_) => 0.0,
+            };
+            let (tr, seg_l) = segment(stack, g, zx, zy, cos, y_medium);
             let x_medium = x.is_some_and(|x| matches!(x.kind, Kind::Medium(_)));
-            let (_, seg_c) = segment(stack, g, y.z, zx, cos, x_medium);
+            let (_, seg_c) = segment(stack, g, zy, zx, cos, x_medium);
             // Light arrives at y from -d and leaves towards the camera's previous vertex.
             let (a, b) = (-d, -y.arrive);
             let (value, dir_l_next, dir_c_here) = vertex_terms(stack, y.kind, y.gap, a, b);

@@ -594,6 +594,73 @@ fn csv(rows: &[Row], cfg: &Config) -> String {
     s
 }
 
+/// The time the exact reductions save: one eval path on the stack as resolved, and on the same
+/// stack with nothing reduced (null interfaces kept as pass-through interfaces, empty media as
+/// slabs, no single-interface closed form). Both give the same expected value (tests/smooth.rs).
+fn reductions(cfg: &Config) {
+    use layered::estimator;
+    use layered::rng::Sampler;
+    use layered::stack::{resolve_with, Reduce};
+    let m = LayeredMaterial::new;
+    let mut cases: Vec<(&str, LayeredMaterial)> = Vec::new();
+    let mut a = m();
+    for l in [
+        LayeredLayer::dielectric(1.5, 0.2),
+        LayeredLayer::null(),
+        LayeredLayer::medium(0.3, [1.0; 3], [0.8; 3], 0.2),
+        LayeredLayer::null(),
+        LayeredLayer::medium(0.3, [1.0; 3], [0.8; 3], 0.2),
+        LayeredLayer::null(),
+        LayeredLayer::diffuse([0.8; 3]),
+    ] {
+        a.push(l);
+    }
+    cases.push(("medium split by nulls", a));
+    let mut b = m();
+    for l in [
+        LayeredLayer::dielectric(1.5, 0.1),
+        LayeredLayer::medium(0.0, [5.0; 3], [0.5; 3], 0.0),
+        LayeredLayer::medium(1.0, [0.0; 3], [0.5; 3], 0.0),
+        LayeredLayer::conductor([0.2, 0.92, 1.1], [3.91, 2.45, 2.14], 0.2),
+    ] {
+        b.push(l);
+    }
+    cases.push(("empty media", b));
+    let mut c = m();
+    c.push(LayeredLayer::dielectric(1.5, 0.3));
+    c.push(LayeredLayer::null());
+    cases.push(("single interface", c));
+    println!();
+    println!("exact reductions: ns per eval path, as resolved vs unreduced (same expected value)");
+    println!(
+        "{:<24} {:>12} {:>12} {:>8}",
+        "stack", "reduced", "unreduced", "saved"
+    );
+    let p = LayeredShadingPoint::default();
+    let (wi, wo) = (glam_dir(dir(30.0, 0.0)), glam_dir(dir(45.0, 150.0)));
+    for (name, mat) in &cases {
+        let mut t = [0.0; 2];
+        for (k, reduce) in [Reduce::All, Reduce::Nothing].into_iter().enumerate() {
+            let s = resolve_with(mat, &p, reduce, &mut |_| {}).expect("valid stack");
+            t[k] = time_calls(cfg, 1, |seed| {
+                let mut rng = Sampler::new(seed);
+                black_box(estimator::eval(black_box(&s), wi, wo, 1, &mut rng));
+            })
+            .median;
+        }
+        println!(
+            "{name:<24} {:>9.0} ns {:>9.0} ns {:>7.0}%",
+            t[0],
+            t[1],
+            100.0 * (1.0 - t[0] / t[1])
+        );
+    }
+}
+
+fn glam_dir(d: [f32; 3]) -> glam::Vec3 {
+    glam::Vec3::from_array(d).normalize()
+}
+
 fn main() {
     let cfg = Config::from_env();
     // `cargo bench` passes `--bench`; the first other argument filters material names.
@@ -635,6 +702,9 @@ fn main() {
         }
     }
     print_tables(&rows);
+    if filter.is_none() {
+        reductions(&cfg);
+    }
 
     let dir = std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)

@@ -28,8 +28,10 @@ if [ -z "${LAYERED_FONT:-}" ] && [ ! -f "$font" ]; then
         { $sudo apt-get update && $sudo apt-get install -y --no-install-recommends fonts-dejavu-core; }
 fi
 
-cargo build --release
+# The bench binary first: the plain build after it leaves target/release/liblayered.a without the
+# chart crates for the host to link.
 cargo build --release --features bench-tools --bin layered-bench
+cargo build --release
 make -C c_examples/pathtracer
 
 if [ -n "$quick" ]; then

@@ -98,7 +98,7 @@ fn usage() -> ! {
 fn parse_args() -> Config {
     let mut c = Config {
         quick: false,
-        long_secs: 1.0,
+        long_secs: 2.0,
         curve_secs: 1.2,
         reps: 24,
         counts: vec![1, 4, 16, 64, 256, 1024, 4096, 16384],
@@ -2013,6 +2013,48 @@ fn markdown(r: &Report) -> String {
                 .collect::<Vec<_>>()
                 .join(", ")
         );
+        let median = |mut x: Vec<f64>| {
+            x.sort_by(f64::total_cmp);
+            x.get(x.len() / 2).copied().unwrap_or(f64::NAN)
+        };
+        let ta = median(
+            r.cases
+                .iter()
+                .filter_map(|c| c.approx.as_ref().map(|a| a.secs))
+                .collect(),
+        );
+        let tu = median(
+            r.cases
+                .iter()
+                .filter_map(|c| c.long[UNI].map(|s| s.secs_per_sample()))
+                .collect(),
+        );
+        let _ = writeln!(
+            o,
+            "  Cost: median {:.0} ns per call, against {:.0} ns for one path of ours ({:.2}×).",
+            ta * 1e9,
+            tu * 1e9,
+            ta / tu
+        );
+    }
+    // Bidirectional: the noisiest cases and the cost per path.
+    let mut noisy_b: Vec<(f64, &Case)> = r
+        .cases
+        .iter()
+        .filter_map(|c| c.long[BI].map(|s| (rel_var(s.var(), c.reference).sqrt(), c)))
+        .collect();
+    noisy_b.sort_by(|a, b| b.0.total_cmp(&a.0));
+    if !noisy_b.is_empty() {
+        let _ = writeln!(
+            o,
+            "- **GHZ18, noisiest cases** (relative standard deviation of one path): {}.",
+            noisy_b
+                .iter()
+                .take(5)
+                .map(|(x, c)| format!("{} / {} ({:.1})", c.material, c.pair.name, x))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
     }
     // Ours: relative noise per sample.
     let mut noisy: Vec<(f64, &Case)> = r
@@ -2067,9 +2109,43 @@ fn markdown(r: &Report) -> String {
             break;
         }
         errs.sort_by(|a, b| b.0.total_cmp(&a.0));
+        // Cost per path along each sweep: the largest growth from its cheapest point.
+        let mut growth: Option<(f64, String)> = None;
+        let mut names: Vec<&str> = r.sweeps.iter().map(|p| p.sweep).collect();
+        names.dedup();
+        for n in names {
+            let t: Vec<(f64, f64)> = r
+                .sweeps
+                .iter()
+                .filter(|p| p.sweep == n)
+                .filter_map(|p| {
+                    p.runs[e]
+                        .as_ref()
+                        .ok()
+                        .map(|st| (p.value, st.secs_per_sample()))
+                })
+                .collect();
+            let lo = t.iter().min_by(|a, b| a.1.total_cmp(&b.1));
+            let hi = t.iter().max_by(|a, b| a.1.total_cmp(&b.1));
+            if let (Some(lo), Some(hi)) = (lo, hi) {
+                let g = hi.1 / lo.1;
+                if growth.as_ref().is_none_or(|x| g > x.0) {
+                    growth = Some((
+                        g,
+                        format!(
+                            "{n}: {:.0} ns at {} to {:.0} ns at {}",
+                            lo.1 * 1e9,
+                            lo.0,
+                            hi.1 * 1e9,
+                            hi.0
+                        ),
+                    ));
+                }
+            }
+        }
         let _ = writeln!(
             o,
-            "- **Sweeps, {name}**: {}; largest {} at the fixed budget: {}{}.",
+            "- **Sweeps, {name}**: {}; largest {} at the fixed budget: {}{}{}.",
             if bad.is_empty() {
                 "no NaN/Inf/negative values".to_string()
             } else {
@@ -2089,7 +2165,10 @@ fn markdown(r: &Report) -> String {
                 String::new()
             } else {
                 format!("; did not run at {} points", fails.len())
-            }
+            },
+            growth.map_or(String::new(), |(g, w)| format!(
+                "; cost per call grows most along {w} ({g:.1}×)"
+            ))
         );
         if !nonzero.is_empty() {
             let _ = writeln!(

@@ -1,8 +1,9 @@
 # The Embree host. `make` builds build/pathtracer against ../../target/release/liblayered.a
 # (run `cargo build --release` first); `make SAN=1` builds build-san/pathtracer with
-# AddressSanitizer and UndefinedBehaviorSanitizer.
+# AddressSanitizer and UndefinedBehaviorSanitizer; `make SAN=thread` builds build-tsan/pathtracer
+# with ThreadSanitizer.
 #
-#   make [SAN=1] [LAYERED_LIB_DIR=/path/to/dir/with/liblayered.a] [CC=...]
+#   make [SAN=1|SAN=thread] [LAYERED_LIB_DIR=/path/to/dir/with/liblayered.a] [CC=...]
 #
 # Needs Debian's libembree-dev (Embree 3) and libstb-dev.
 
@@ -16,6 +17,9 @@ STD             := -std=c11
 ifeq ($(SAN),1)
 BUILD   ?= build-san
 OPT     := -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined
+else ifeq ($(SAN),thread)
+BUILD   ?= build-tsan
+OPT     := -O1 -g -fno-omit-frame-pointer -fsanitize=thread
 else
 BUILD   ?= build
 OPT     := -O2 -g
@@ -47,6 +51,6 @@ $(BUILD):
 	mkdir -p $@
 
 clean:
-	rm -rf build build-san
+	rm -rf build build-san build-tsan
 
 .PHONY: all clean

@@ -60,7 +60,8 @@ enum LayeredStatus
   LAYERED_STATUS_INVALID_LAYOUT = 7,
   // `estimator` is not a `LayeredEstimator`.
   LAYERED_STATUS_INVALID_ESTIMATOR = 8,
-  // A feature this version does not support (e.g. alpha = 0, reserved flags).
+  // A feature this version does not support (reserved flags; the bidirectional
+  // estimator's eval of exact smooth interfaces).
   LAYERED_STATUS_UNSUPPORTED = 9,
   // A direction is NaN, infinite or of zero length.
   LAYERED_STATUS_INVALID_DIRECTION = 10,
@@ -168,25 +169,28 @@ typedef struct {
 typedef struct {
   // A `LayeredLayerKind`.
   uint32_t kind;
-  // Dielectric: IOR of the material below the interface (> 0).
+  // Dielectric: IOR of the material below the interface, in (0, 100].
   LayeredParam ior;
-  // Conductor: real part of the absolute complex IOR, RGB (> 0).
+  // Conductor: real part of the absolute complex IOR, RGB, in (0, 100].
   LayeredParam eta;
-  // Conductor: imaginary part of the absolute complex IOR, RGB (>= 0).
+  // Conductor: imaginary part of the absolute complex IOR, RGB, in [0, 1e6].
   LayeredParam k;
-  // Dielectric/conductor: GGX roughness along the tangent (x) and bitangent (y), in (0, 1].
+  // Dielectric/conductor: GGX roughness along the tangent (x) and bitangent (y), in [0, 1].
+  // Both 0: an exact smooth interface (delta lobes); otherwise values below 1e-4 are raised
+  // to 1e-4.
   LayeredParam alpha_u;
   LayeredParam alpha_v;
   // Diffuse: reflectance in [0, 1]. Medium: single-scattering albedo in [0, 1].
   LayeredParam albedo;
-  // Interfaces: texture id of a tangent-space normal map (callback writes a unit normal
-  // with z > 0 in out[0..3]), or `LAYERED_NO_TEXTURE`.
+  // Interfaces: texture id of a tangent-space normal map (the callback writes the normal in
+  // out[0..3]; it is normalised, zero length or straight down means unperturbed, and tilts
+  // are limited to z >= 0.02), or `LAYERED_NO_TEXTURE`.
   int32_t normal_map;
-  // Medium: thickness in depth units (>= 0).
+  // Medium: thickness in depth units, in [0, 1e6].
   LayeredParam thickness;
-  // Medium: extinction coefficient per depth unit, RGB (>= 0).
+  // Medium: extinction coefficient per depth unit, RGB, in [0, 1e6].
   LayeredParam sigma_t;
-  // Medium: Henyey-Greenstein asymmetry in (-1, 1).
+  // Medium: Henyey-Greenstein asymmetry in [-0.999, 0.999].
   LayeredParam g;
 } LayeredLayer;
 
@@ -243,7 +247,9 @@ typedef struct {
   float std_error[3];
 } LayeredEvalStats;
 
-// Result of `layered_sample`. `flags == 0` means "no sample" (the walk was absorbed).
+// Result of `layered_sample`. Neither `LAYERED_SAMPLE_REFLECTION` nor
+// `LAYERED_SAMPLE_TRANSMISSION` set means "no sample" (the walk was absorbed; `CAP_HIT` may
+// be set if it was stopped by the safety cap); weight and pdf are then 0.
 typedef struct {
   float wo[3];
   // f * |cos(wo)| / p, from the path throughput (not eval/pdf).

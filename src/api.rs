@@ -124,7 +124,7 @@ pub fn sample(
         pdf: if delta {
             0.0
         } else {
-            estimator::pdf(&stack, wi, wo)
+            finite_or_zero(estimator::pdf(&stack, wi, wo))
         },
         flags,
     })
@@ -145,8 +145,16 @@ pub fn pdf(
     if !usable(&stack, wi) || !usable(&stack, wo) {
         return Ok(0.0);
     }
-    let p = estimator::pdf(&stack, wi, wo);
-    Ok(if p.is_finite() && p > 0.0 { p } else { 0.0 })
+    Ok(finite_or_zero(estimator::pdf(&stack, wi, wo)))
+}
+
+/// A density that underflowed or overflowed (degenerate but legal IORs) becomes 0.
+fn finite_or_zero(p: f32) -> f32 {
+    if p.is_finite() && p > 0.0 {
+        p
+    } else {
+        0.0
+    }
 }
 
 /// Non-finite or negative channels (a numerical accident) become 0, never NaN for the caller.

@@ -103,25 +103,28 @@ impl LayeredParam {
 pub struct LayeredLayer {
     /// A `LayeredLayerKind`.
     pub kind: u32,
-    /// Dielectric: IOR of the material below the interface (> 0).
+    /// Dielectric: IOR of the material below the interface, in (0, 100].
     pub ior: LayeredParam,
-    /// Conductor: real part of the absolute complex IOR, RGB (> 0).
+    /// Conductor: real part of the absolute complex IOR, RGB, in (0, 100].
     pub eta: LayeredParam,
-    /// Conductor: imaginary part of the absolute complex IOR, RGB (>= 0).
+    /// Conductor: imaginary part of the absolute complex IOR, RGB, in [0, 1e6].
     pub k: LayeredParam,
-    /// Dielectric/conductor: GGX roughness along the tangent (x) and bitangent (y), in (0, 1].
+    /// Dielectric/conductor: GGX roughness along the tangent (x) and bitangent (y), in [0, 1].
+    /// Both 0: an exact smooth interface (delta lobes); otherwise values below 1e-4 are raised
+    /// to 1e-4.
     pub alpha_u: LayeredParam,
     pub alpha_v: LayeredParam,
     /// Diffuse: reflectance in [0, 1]. Medium: single-scattering albedo in [0, 1].
     pub albedo: LayeredParam,
-    /// Interfaces: texture id of a tangent-space normal map (callback writes a unit normal
-    /// with z > 0 in out[0..3]), or `LAYERED_NO_TEXTURE`.
+    /// Interfaces: texture id of a tangent-space normal map (the callback writes the normal in
+    /// out[0..3]; it is normalised, zero length or straight down means unperturbed, and tilts
+    /// are limited to z >= 0.02), or `LAYERED_NO_TEXTURE`.
     pub normal_map: i32,
-    /// Medium: thickness in depth units (>= 0).
+    /// Medium: thickness in depth units, in [0, 1e6].
     pub thickness: LayeredParam,
-    /// Medium: extinction coefficient per depth unit, RGB (>= 0).
+    /// Medium: extinction coefficient per depth unit, RGB, in [0, 1e6].
     pub sigma_t: LayeredParam,
-    /// Medium: Henyey-Greenstein asymmetry in (-1, 1).
+    /// Medium: Henyey-Greenstein asymmetry in [-0.999, 0.999].
     pub g: LayeredParam,
 }
 
@@ -191,7 +194,9 @@ pub const LAYERED_SAMPLE_DELTA: u32 = 4;
 /// `LayeredSample::flags`: the walk hit the safety cap on path length (energy was lost).
 pub const LAYERED_SAMPLE_CAP_HIT: u32 = 8;
 
-/// Result of `layered_sample`. `flags == 0` means "no sample" (the walk was absorbed).
+/// Result of `layered_sample`. Neither `LAYERED_SAMPLE_REFLECTION` nor
+/// `LAYERED_SAMPLE_TRANSMISSION` set means "no sample" (the walk was absorbed; `CAP_HIT` may
+/// be set if it was stopped by the safety cap); weight and pdf are then 0.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct LayeredSample {

@@ -22,6 +22,18 @@ unsafe fn read_dir(p: *const f32) -> Option<[f32; 3]> {
     }
 }
 
+/// The material behind `p`, after checking its `struct_size` through a plain read of the first
+/// field (forming a reference to a smaller, older struct would be undefined behaviour).
+unsafe fn material<'a>(p: *const LayeredMaterial) -> Result<&'a LayeredMaterial, LayeredStatus> {
+    if p.is_null() {
+        return Err(LayeredStatus::NullPointer);
+    }
+    if (p as *const u32).read_unaligned() != std::mem::size_of::<LayeredMaterial>() as u32 {
+        return Err(LayeredStatus::StructSize);
+    }
+    Ok(&*p)
+}
+
 unsafe fn point_or_default(p: *const LayeredShadingPoint) -> LayeredShadingPoint {
     if p.is_null() {
         LayeredShadingPoint::default()
@@ -95,8 +107,15 @@ pub unsafe extern "C" fn layered_validate(
     error: *mut LayeredError,
 ) -> LayeredStatus {
     guard(|| {
-        let Some(m) = material.as_ref() else {
-            return LayeredStatus::NullPointer;
+        let m = match self::material(material) {
+            Ok(m) => m,
+            Err(s) => {
+                let e = Error::new(s, -1, Some("struct_size"), s.as_str().to_string());
+                if s == LayeredStatus::StructSize {
+                    write_error(error, &e);
+                }
+                return s;
+            }
         };
         match crate::validate::validate(m) {
             Ok(()) => LayeredStatus::Ok,
@@ -155,12 +174,20 @@ pub unsafe extern "C" fn layered_eval_ex(
     stats: *mut LayeredEvalStats,
 ) -> LayeredStatus {
     guard(|| {
-        let (Some(m), Some(wi), Some(wo)) = (material.as_ref(), read_dir(wi), read_dir(wo)) else {
+        let (Some(()), Some(wi), Some(wo)) = (
+            (!material.is_null()).then_some(()),
+            read_dir(wi),
+            read_dir(wo),
+        ) else {
             return LayeredStatus::NullPointer;
         };
         if out_f.is_null() {
             return LayeredStatus::NullPointer;
         }
+        let m = match self::material(material) {
+            Ok(m) => m,
+            Err(s) => return s,
+        };
         match api::eval(m, &point_or_default(point), wi, wo, seed, samples) {
             Ok((f, s)) => {
                 out_f.copy_from_nonoverlapping(f.as_ptr(), 3);
@@ -189,12 +216,16 @@ pub unsafe extern "C" fn layered_sample(
     out: *mut LayeredSample,
 ) -> LayeredStatus {
     guard(|| {
-        let (Some(m), Some(wi)) = (material.as_ref(), read_dir(wi)) else {
+        let (Some(()), Some(wi)) = ((!material.is_null()).then_some(()), read_dir(wi)) else {
             return LayeredStatus::NullPointer;
         };
         if out.is_null() {
             return LayeredStatus::NullPointer;
         }
+        let m = match self::material(material) {
+            Ok(m) => m,
+            Err(s) => return s,
+        };
         match api::sample(m, &point_or_default(point), wi, seed) {
             Ok(s) => {
                 out.write(s);
@@ -220,12 +251,20 @@ pub unsafe extern "C" fn layered_pdf(
     out_pdf: *mut f32,
 ) -> LayeredStatus {
     guard(|| {
-        let (Some(m), Some(wi), Some(wo)) = (material.as_ref(), read_dir(wi), read_dir(wo)) else {
+        let (Some(()), Some(wi), Some(wo)) = (
+            (!material.is_null()).then_some(()),
+            read_dir(wi),
+            read_dir(wo),
+        ) else {
             return LayeredStatus::NullPointer;
         };
         if out_pdf.is_null() {
             return LayeredStatus::NullPointer;
         }
+        let m = match self::material(material) {
+            Ok(m) => m,
+            Err(s) => return s,
+        };
         match api::pdf(m, &point_or_default(point), wi, wo, seed) {
             Ok(p) => {
                 *out_pdf = p;

@@ -149,6 +149,10 @@ impl Lookup<'_> {
         if !n.is_finite() {
             return Err(LayeredStatus::TextureValue);
         }
+        // Huge texels would overflow the length: scale them first.
+        if !n.length_squared().is_finite() {
+            n /= n.abs().max_element();
+        }
         if n.length_squared() < 1e-12 {
             return Ok(None);
         }
@@ -253,7 +257,7 @@ pub fn resolve_into(
     note: &mut impl FnMut(Note),
     s: &mut Stack,
 ) -> Result<(), LayeredStatus> {
-    validate::validate(m).map_err(|e| e.status)?;
+    validate::status(m)?;
     let look = Lookup { m, p: point };
     s.interfaces.clear();
     s.gaps.clear();

@@ -21,7 +21,8 @@ pub enum LayeredStatus {
     InvalidLayout = 7,
     /// `estimator` is not a `LayeredEstimator`.
     InvalidEstimator = 8,
-    /// A feature this version does not support (e.g. alpha = 0, reserved flags).
+    /// A feature this version does not support (reserved flags; the bidirectional
+    /// estimator's eval of exact smooth interfaces).
     Unsupported = 9,
     /// A direction is NaN, infinite or of zero length.
     InvalidDirection = 10,

@@ -157,6 +157,22 @@ pub fn fields_of(kind: LayeredLayerKind) -> &'static [Field] {
 
 /// Checks a descriptor; the first problem found is returned.
 pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
+    check::<true>(m)
+}
+
+/// The status of `validate` without building a message (no allocation: the hot calls use it).
+pub fn status(m: &LayeredMaterial) -> Result<(), LayeredStatus> {
+    check::<false>(m).map_err(|e| e.status)
+}
+
+/// Builds the error message only when `MSG` (an allocation the hot calls must not make).
+macro_rules! msg {
+    ($($t:tt)*) => {
+        if MSG { format!($($t)*) } else { String::new() }
+    };
+}
+
+fn check<const MSG: bool>(m: &LayeredMaterial) -> Result<(), Error> {
     use LayeredStatus as S;
     let size = std::mem::size_of::<LayeredMaterial>() as u32;
     if m.struct_size != size {
@@ -164,21 +180,21 @@ pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
             S::StructSize,
             -1,
             "struct_size",
-            format!(
+            msg!(
                 "struct_size is {} but this library expects {size}",
                 m.struct_size
             ),
         ));
     }
     if m.num_layers == 0 {
-        return Err(err(S::NoLayers, -1, "num_layers", "num_layers is 0".into()));
+        return Err(err(S::NoLayers, -1, "num_layers", msg!("num_layers is 0")));
     }
     if m.num_layers as usize > LAYERED_MAX_LAYERS {
         return Err(err(
             S::TooManyLayers,
             -1,
             "num_layers",
-            format!(
+            msg!(
                 "num_layers is {} but at most {LAYERED_MAX_LAYERS} are supported",
                 m.num_layers
             ),
@@ -189,7 +205,7 @@ pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
             S::InvalidEstimator,
             -1,
             "estimator",
-            format!("unknown estimator {}", m.estimator),
+            msg!("unknown estimator {}", m.estimator),
         ));
     }
     if m.flags & !LAYERED_FLAG_TWO_SIDED != 0 {
@@ -197,7 +213,7 @@ pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
             S::Unsupported,
             -1,
             "flags",
-            format!("reserved flags {:#x} set", m.flags),
+            msg!("reserved flags {:#x} set", m.flags),
         ));
     }
     if !IOR_RANGE.contains(m.exterior_ior) {
@@ -205,7 +221,7 @@ pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
             S::InvalidValue,
             -1,
             "exterior_ior",
-            format!("exterior_ior {} is not in (0, {MAX_IOR}]", m.exterior_ior),
+            msg!("exterior_ior {} is not in (0, {MAX_IOR}]", m.exterior_ior),
         ));
     }
     let layers = &m.layers[..m.num_layers as usize];
@@ -217,7 +233,7 @@ pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
                 S::InvalidKind,
                 li,
                 "kind",
-                format!("unknown layer kind {}", layer.kind),
+                msg!("unknown layer kind {}", layer.kind),
             ));
         };
         kinds[i] = kind;
@@ -235,7 +251,7 @@ pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
                         S::InvalidValue,
                         li,
                         field,
-                        format!("texture id {} is negative", p.texture),
+                        msg!("texture id {} is negative", p.texture),
                     ));
                 }
                 if m.texture_fn.is_none() {
@@ -243,7 +259,7 @@ pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
                         S::TextureMissing,
                         li,
                         field,
-                        format!("names texture {} but texture_fn is NULL", p.texture),
+                        msg!("names texture {} but texture_fn is NULL", p.texture),
                     ));
                 }
                 continue;
@@ -256,7 +272,7 @@ pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
                         S::InvalidValue,
                         li,
                         field,
-                        format!("value {v} is not in {open}{}, {}]", range.lo, range.hi),
+                        msg!("value {v} is not in {open}{}, {}]", range.lo, range.hi),
                     ));
                 }
             }
@@ -271,7 +287,7 @@ pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
                     S::InvalidValue,
                     li,
                     "normal_map",
-                    format!("texture id {} is negative", layer.normal_map),
+                    msg!("texture id {} is negative", layer.normal_map),
                 ));
             }
             if m.texture_fn.is_none() {
@@ -279,7 +295,7 @@ pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
                     S::TextureMissing,
                     li,
                     "normal_map",
-                    "names a texture but texture_fn is NULL".into(),
+                    msg!("names a texture but texture_fn is NULL"),
                 ));
             }
         }
@@ -296,7 +312,7 @@ pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
             S::InvalidLayout,
             reach as i32 - 1,
             "kind",
-            "a medium at the bottom of the stack has no interface below it".into(),
+            msg!("a medium at the bottom of the stack has no interface below it"),
         ));
     }
     if reached.iter().all(|k| *k == LayeredLayerKind::Null) {
@@ -304,7 +320,7 @@ pub fn validate(m: &LayeredMaterial) -> Result<(), Error> {
             S::InvalidLayout,
             -1,
             "layers",
-            "the stack has no interface or medium that scatters".into(),
+            msg!("the stack has no interface or medium that scatters"),
         ));
     }
     Ok(())

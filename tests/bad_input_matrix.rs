@@ -293,13 +293,7 @@ fn assert_same(a: &LayeredMaterial, b: &LayeredMaterial, what: &str) {
 /// Rows whose documented answer the library does not give yet (reported bugs, by the prefix of
 /// the row's description). They still run; their failure is printed, not fatal, so that the
 /// table keeps the documented answer.
-const KNOWN_BUGS: &[&str] = &[
-    // layered_sample from below (wi = (-0.1, 0.2, -0.9)) returns pdf = NaN for a dielectric
-    // with IOR 1e-40 (legal: (0, 100]); eval and pdf are fine.
-    "dielectric.ior[0] = denormal",
-    // The same with exterior_ior = 1e-40.
-    "material.exterior_ior[0] = denormal",
-];
+const KNOWN_BUGS: &[&str] = &[];
 
 #[derive(Default)]
 struct Rows {

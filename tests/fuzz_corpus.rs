@@ -64,11 +64,7 @@ fn hash(data: &[u8]) -> u64 {
 /// Reported bugs in src/ (by the assertion message of the target body), tolerated here so that
 /// the suite passes until they are fixed; `cargo fuzz run` stays strict. Their reproducers are
 /// `fuzz/regressions/<target>/known-*`.
-const KNOWN_BUGS: &[&str] = &[
-    // layered_sample's pdf is NaN (layered_pdf is fine) when the exterior or a dielectric IOR
-    // is denormal (e.g. 1e-40, legal: (0, 100]).
-    "sample pdf: not finite and non-negative: [NaN]",
-];
+const KNOWN_BUGS: &[&str] = &[];
 
 /// Runs `body` on `data`; on a panic saves the input and fails naming it, unless the panic is
 /// a known bug (then returns true).

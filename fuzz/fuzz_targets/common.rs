@@ -225,8 +225,9 @@ pub fn check_calls(
 ) {
     let p = point.map_or(std::ptr::null(), |p| p as *const _);
     let shape = Shape::of(m);
+    // A wrong struct_size is refused before anything else is read; then directions.
     let want = |dirs_ok: bool| {
-        if dirs_ok {
+        if dirs_ok || expected == S::StructSize {
             expected
         } else {
             S::InvalidDirection

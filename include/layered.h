@@ -32,11 +32,6 @@
 // `LayeredSample::flags`: the walk hit the safety cap on path length (energy was lost).
 #define LAYERED_SAMPLE_CAP_HIT 8
 
-// Smallest roughness of an output lobe (smooth interfaces give zero variance).
-#define MIN_LOBE_ALPHA 1e-3
-
-#define MAX_VERTICES 256
-
 // Result of every fallible call. `LAYERED_STATUS_OK` is 0.
 enum LayeredStatus
 #if defined(__cplusplus) || __STDC_VERSION__ >= 202311L

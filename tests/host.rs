@@ -699,10 +699,7 @@ fn check_malformed(bin: &Path, tag: &str) {
     // Bad command lines.
     for (args, expect) in [
         (vec!["--spp", "0", "x.obj"], "--spp"),
-        (
-            vec!["--estimator", "bogus", "x.obj"],
-            "unknown estimator",
-        ),
+        (vec!["--estimator", "bogus", "x.obj"], "unknown estimator"),
         (vec!["--width", "-3", "x.obj"], "--width"),
         (vec!["--camera", "1,2,3", "x.obj"], "--camera"),
         (vec!["--bogus"], "unknown option"),

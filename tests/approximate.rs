@@ -392,3 +392,40 @@ fn bias_report() {
         }
     }
 }
+
+/// A normal map tilted 80 degrees towards +x.
+unsafe extern "C" fn tilted(
+    _: *mut std::ffi::c_void,
+    _: *const LayeredTextureQuery,
+    out: *mut f32,
+) {
+    let t = 80f32.to_radians();
+    for (i, v) in [t.sin(), 0.0, t.cos(), 0.0].into_iter().enumerate() {
+        *out.add(i) = v;
+    }
+}
+
+#[test]
+fn blocked_by_a_normal_map_like_the_unbiased_estimators() {
+    let mut m = material(&[
+        LayeredLayer::dielectric(1.5, 0.2),
+        LayeredLayer::diffuse([0.8; 3]),
+    ]);
+    m.texture_fn = Some(tilted);
+    m.layers[0].normal_map = 0;
+    // wo = -x grazing lies below the micro-normal tilted towards +x.
+    let (wi, wo) = ([0.0, 0.0, 1.0], [-0.95, 0.0, 0.3]);
+    for e in [
+        LayeredEstimator::Unidirectional,
+        LayeredEstimator::Approximate,
+    ] {
+        m.estimator = e as u32;
+        let (f, _) = layered::api::eval(&m, &point(), wi, wo, 1, 64).unwrap();
+        assert_eq!(f, [0.0; 3], "{e:?}");
+        assert_eq!(
+            layered::api::pdf(&m, &point(), wi, wo, 1).unwrap(),
+            0.0,
+            "{e:?}"
+        );
+    }
+}

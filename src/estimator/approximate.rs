@@ -1110,7 +1110,25 @@ fn model(stack: &Stack, wi: Vec3) -> Option<(Model, Vec3)> {
 }
 
 /// f(wi, wo) without the cosine.
+/// Whether `w` lies on its side of the outermost interface's micro-frame (normal maps): the
+/// statistical model ignores normal maps otherwise, but must not light what the unbiased
+/// estimators block.
+fn visible(stack: &Stack, w: Vec3) -> bool {
+    let outer = if w.z > 0.0 {
+        stack.interfaces.first()
+    } else {
+        stack.interfaces.last()
+    };
+    match outer.and_then(|i| i.frame) {
+        Some(f) => f.to_local(w).z * w.z > 0.0,
+        None => true,
+    }
+}
+
 pub fn eval(stack: &Stack, wi: Vec3, wo: Vec3) -> Rgb {
+    if !visible(stack, wi) || !visible(stack, wo) {
+        return Rgb::ZERO;
+    }
     let Some((m, k)) = model(stack, wi) else {
         return Rgb::ZERO;
     };
@@ -1124,8 +1142,14 @@ pub fn eval(stack: &Stack, wi: Vec3, wo: Vec3) -> Rgb {
 /// A sampled direction, weight f |cos| / pdf and whether it is a delta lobe (never: smooth
 /// interfaces give narrow GGX lobes).
 pub fn sample(stack: &Stack, wi: Vec3, u: [f32; 3]) -> Option<(Vec3, Rgb, bool)> {
+    if !visible(stack, wi) {
+        return None;
+    }
     let (m, k) = model(stack, wi)?;
     let wo = m.sample(u)?;
+    if !visible(stack, wo * k) {
+        return None;
+    }
     if !(wo.z.abs() > 1e-7) {
         return None;
     }
@@ -1139,6 +1163,9 @@ pub fn sample(stack: &Stack, wi: Vec3, u: [f32; 3]) -> Option<(Vec3, Rgb, bool)>
 
 /// The exact density of `sample`.
 pub fn pdf(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
+    if !visible(stack, wi) || !visible(stack, wo) {
+        return 0.0;
+    }
     let Some((m, k)) = model(stack, wi) else {
         return 0.0;
     };

@@ -422,10 +422,7 @@ fn blocked_by_a_normal_map_like_the_unbiased_estimators() {
         m.estimator = e as u32;
         let (f, _) = layered::api::eval(&m, &point(), wi, wo, 1, 64).unwrap();
         assert_eq!(f, [0.0; 3], "{e:?}");
-        assert_eq!(
-            layered::api::pdf(&m, &point(), wi, wo, 1).unwrap(),
-            0.0,
-            "{e:?}"
-        );
     }
+    // The approximate pdf is the exact density of its sampler, so it is 0 there too.
+    assert_eq!(layered::api::pdf(&m, &point(), wi, wo, 1).unwrap(), 0.0);
 }

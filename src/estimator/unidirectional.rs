@@ -294,6 +294,9 @@ fn next_prev(prev: Prev, reflected: bool, from_exit_side: bool, delta: bool, pdf
     }
 }
 
+/// Roughness below which the interface under the top counts as narrow (see `eval_path`).
+const NARROW_ALPHA: f32 = 0.03;
+
 /// Whether the three-way MIS applies to light that is sent down into gap 1 (under the top),
 /// reflects once on the interface below and leaves straight up through the top: light
 /// enters and leaves through the top, the top is exposed, both interfaces are rough, and the
@@ -421,6 +424,12 @@ pub fn eval_path(
     let mut chain = Chain::new(wo, rng.next_u64());
     let mut f = Rgb::ZERO;
     let tw = three_way(stack, wi, wo);
+    // At medium vertices (many per path in dense media) the third strategy pays off only
+    // for a narrow lobe below; elsewhere those paths keep the two-way weights.
+    let tw_medium = tw && {
+        let g = stack.interfaces[1].ggx;
+        (g.ax * g.ay).sqrt() < NARROW_ALPHA
+    };
     let refl = if tw {
         Reflected::new(stack, &mut chain, exit, rng)
     } else {
@@ -454,7 +463,7 @@ pub fn eval_path(
                 }
                 // The three-way weights are a function of the path, so they apply whether or
                 // not this call's reflected link exists.
-                let in_gap1 = tw && pos.gap == 1;
+                let in_gap1 = tw_medium && pos.gap == 1;
                 if let (true, Some(r)) = (in_gap1, refl) {
                     // Down to the interface below along the reflected link.
                     let d = -r.up;

@@ -451,8 +451,9 @@ pub fn eval_path(
             Event::Scatter => {
                 stats.vertices += 1;
                 let slab = &stack.slabs_of(pos.gap)[pos.slab as usize];
+                // Optical depth from the top of the gap down to the vertex, for both connections.
+                let tau_above = stack.optical_depth_to(pos.gap, pos.slab as usize, pos.z);
                 if let Some(l) = chain.get(stack, exit, exit.k(pos.gap)) {
-                    let tau_above = stack.optical_depth_to(pos.gap, pos.slab as usize, pos.z);
                     let tau = if exit.top {
                         tau_above
                     } else {
@@ -468,8 +469,7 @@ pub fn eval_path(
                     // Down to the interface below along the reflected link.
                     let d = -r.up;
                     let p = phase(-dir, d, slab.g);
-                    let below =
-                        stack.gaps[1].tau - stack.optical_depth_to(1, pos.slab as usize, pos.z);
+                    let below = stack.gaps[1].tau - tau_above;
                     let t = (-below / d.z.abs()).exp();
                     f += beta * p * t * r.a * r.weight(p);
                 }

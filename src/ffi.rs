@@ -174,11 +174,8 @@ pub unsafe extern "C" fn layered_eval_ex(
     stats: *mut LayeredEvalStats,
 ) -> LayeredStatus {
     guard(|| {
-        let (Some(()), Some(wi), Some(wo)) = (
-            (!material.is_null()).then_some(()),
-            read_dir(wi),
-            read_dir(wo),
-        ) else {
+        // `material` is checked (NULL, then struct_size) by `self::material` below.
+        let (Some(wi), Some(wo)) = (read_dir(wi), read_dir(wo)) else {
             return LayeredStatus::NullPointer;
         };
         if out_f.is_null() {
@@ -216,7 +213,8 @@ pub unsafe extern "C" fn layered_sample(
     out: *mut LayeredSample,
 ) -> LayeredStatus {
     guard(|| {
-        let (Some(()), Some(wi)) = ((!material.is_null()).then_some(()), read_dir(wi)) else {
+        // `material` is checked (NULL, then struct_size) by `self::material` below.
+        let Some(wi) = read_dir(wi) else {
             return LayeredStatus::NullPointer;
         };
         if out.is_null() {
@@ -251,11 +249,8 @@ pub unsafe extern "C" fn layered_pdf(
     out_pdf: *mut f32,
 ) -> LayeredStatus {
     guard(|| {
-        let (Some(()), Some(wi), Some(wo)) = (
-            (!material.is_null()).then_some(()),
-            read_dir(wi),
-            read_dir(wo),
-        ) else {
+        // `material` is checked (NULL, then struct_size) by `self::material` below.
+        let (Some(wi), Some(wo)) = (read_dir(wi), read_dir(wo)) else {
             return LayeredStatus::NullPointer;
         };
         if out_pdf.is_null() {

@@ -24,7 +24,11 @@
 //! the entry has no competitor (`w_B = 1`); after any other vertex it is not made (`w_B = 0`).
 //! Medium vertices use the chain only (the paper's choice).
 //!
-//! **sample** is the plain random walk from `wi`; its throughput is the sample weight.
+//! **sample** is a weighted random walk from `wi`: absorption (media, Fresnel, albedo) stays in
+//! the throughput, which is the sample weight, and a path ends by Russian roulette only once
+//! its throughput falls below `ROULETTE_BELOW`. eval's light path does the same after interface
+//! events; after a medium vertex it keeps the analog roulette (survival = throughput), which in
+//! dense media saves more time than the extra vertices would save variance.
 
 use arrayvec::ArrayVec;
 use glam::Vec3;
@@ -135,18 +139,25 @@ impl Pos {
     }
 }
 
-/// Russian roulette on the throughput; false ends the path.
+/// Throughput below which Russian roulette starts. Above it a path goes on with its weight
+/// (absorption, Fresnel and albedo losses stay in the throughput instead of ending paths at
+/// random), which is where most of the variance of an analog walk came from.
+pub const ROULETTE_BELOW: f32 = 0.25;
+
+/// Russian roulette on the throughput; false ends the path. Below `ROULETTE_BELOW` a path
+/// survives with probability `max(beta) / ROULETTE_BELOW`, so survivors carry at least that.
 #[inline]
-fn roulette(beta: &mut Rgb, rng: &mut Sampler) -> bool {
+pub fn roulette(beta: &mut Rgb, below: f32, rng: &mut Sampler) -> bool {
     let q = beta.max_element();
     if !(q > 0.0) || !q.is_finite() {
         return false;
     }
-    if q < 1.0 {
-        if rng.uniform() >= q {
+    if q < below {
+        let p = q / below;
+        if rng.uniform() >= p {
             return false;
         }
-        *beta /= q;
+        *beta /= p;
     }
     true
 }
@@ -447,8 +458,12 @@ pub fn eval_path(
     let mut pos = entry(stack, wi);
     let mut prev = Prev::Entry;
     for _ in 0..PATH_CAP {
+        // Analog roulette after a medium vertex (dense media: many cheap-to-skip vertices),
+        // weighted walk after an interface.
+        let mut rr_below = ROULETTE_BELOW;
         match pos.fly(stack, dir, &mut beta, rng) {
             Event::Scatter => {
+                rr_below = 1.0;
                 stats.vertices += 1;
                 let slab = &stack.slabs_of(pos.gap)[pos.slab as usize];
                 // Optical depth from the top of the gap down to the vertex, for both connections.
@@ -549,7 +564,7 @@ pub fn eval_path(
                 pos = Pos::enter(stack, gap, dir.z < 0.0);
             }
         }
-        if !roulette(&mut beta, rng) {
+        if !roulette(&mut beta, rr_below, rng) {
             return f;
         }
     }
@@ -590,7 +605,7 @@ pub fn sample_path(
                 pos = Pos::enter(stack, gap, dir.z < 0.0);
             }
         }
-        if !roulette(&mut beta, rng) {
+        if !roulette(&mut beta, ROULETTE_BELOW, rng) {
             return None;
         }
     }

@@ -26,6 +26,21 @@ impl Frame {
         }
     }
 
+    /// Some orthonormal frame around the unit vector `n`, for isotropic sampling (no
+    /// normalisation or branch on the tangent: Duff et al. 2017, "Building an orthonormal
+    /// basis, revisited").
+    #[inline]
+    pub fn around(n: Vec3) -> Self {
+        let sign = 1.0f32.copysign(n.z);
+        let a = -1.0 / (sign + n.z);
+        let b = n.x * n.y * a;
+        Frame {
+            t: Vec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
+            b: Vec3::new(b, sign + n.y * n.y * a, -n.y),
+            n,
+        }
+    }
+
     #[inline]
     pub fn to_local(&self, v: Vec3) -> Vec3 {
         Vec3::new(v.dot(self.t), v.dot(self.b), v.dot(self.n))

@@ -47,9 +47,20 @@ pub fn sample_hg(dir: Vec3, g: f32, u: [f32; 2]) -> Vec3 {
     };
     let sin = (1.0 - cos * cos).max(0.0).sqrt();
     let phi = 2.0 * PI * u[1];
-    let f = crate::frame::Frame::from_normal(dir);
+    let f = crate::frame::Frame::around(dir);
     f.from_local(Vec3::new(sin * phi.cos(), sin * phi.sin(), cos))
         .normalize()
+}
+
+/// `exp(-tau)` per channel, with one exponential when the channels are equal (grey media, the
+/// common case).
+#[inline]
+pub fn attenuation(tau: Rgb) -> Rgb {
+    if tau.x == tau.y && tau.x == tau.z {
+        Rgb::splat((-tau.x).exp())
+    } else {
+        (-tau).exp()
+    }
 }
 
 /// Outcome of a free flight over a segment of length `len` (distance along the ray).
@@ -62,7 +73,7 @@ pub enum Flight {
 
 impl Slab {
     pub fn transmittance(&self, dist: f32) -> Rgb {
-        (-self.sigma_t * dist).exp()
+        attenuation(self.sigma_t * dist)
     }
 
     /// Samples a free flight over `len` with channel probabilities proportional to `beta`.
@@ -72,6 +83,24 @@ impl Slab {
                 weight: self.transmittance(len),
             };
         }
+        let s = self.sigma_t;
+        if s.x == s.y && s.x == s.z {
+            // Grey extinction: the channel choice does not matter and the weights are exact
+            // (albedo on a collision, 1 when passing), no exponential needed.
+            let t = if s.x > 0.0 {
+                -(1.0 - u[1]).ln() / s.x
+            } else {
+                f32::INFINITY
+            };
+            return if t < len {
+                Flight::Scatter {
+                    t,
+                    weight: self.albedo,
+                }
+            } else {
+                Flight::Pass { weight: Rgb::ONE }
+            };
+        }
         let b = beta.abs();
         let sum = b.x + b.y + b.z;
         let p = if sum > 0.0 {
@@ -79,7 +108,6 @@ impl Slab {
         } else {
             Rgb::splat(1.0 / 3.0)
         };
-        let s = self.sigma_t;
         let c = if u[0] < p.x {
             s.x
         } else if u[0] < p.x + p.y {

@@ -67,7 +67,7 @@ impl Stack {
         if tau == Rgb::ZERO {
             Rgb::ONE
         } else {
-            (-tau / dir.z.abs()).exp()
+            crate::medium::attenuation(tau / dir.z.abs())
         }
     }
 

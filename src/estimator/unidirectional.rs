@@ -34,7 +34,7 @@ use arrayvec::ArrayVec;
 use glam::Vec3;
 
 use crate::interface::Interface;
-use crate::medium::{phase, sample_hg, Flight};
+use crate::medium::{attenuation, phase, sample_hg, Flight};
 use crate::rng::Sampler;
 use crate::stack::{Stack, MAX};
 use crate::Rgb;
@@ -306,7 +306,7 @@ fn next_prev(prev: Prev, reflected: bool, from_exit_side: bool, delta: bool, pdf
 }
 
 /// Roughness below which the interface under the top counts as narrow (see `eval_path`).
-const NARROW_ALPHA: f32 = 0.03;
+const NARROW_ALPHA: f32 = 0.25;
 
 /// Whether the three-way MIS applies to light that is sent down into gap 1 (under the top),
 /// reflects once on the interface below and leaves straight up through the top: light
@@ -474,7 +474,7 @@ pub fn eval_path(
                     } else {
                         stack.gaps[pos.gap].tau - tau_above
                     };
-                    let t = (-tau / l.u.z.abs()).exp();
+                    let t = attenuation(tau / l.u.z.abs());
                     f += beta * phase(-dir, l.u, slab.g) * t * l.a;
                 }
                 // The three-way weights are a function of the path, so they apply whether or
@@ -485,7 +485,7 @@ pub fn eval_path(
                     let d = -r.up;
                     let p = phase(-dir, d, slab.g);
                     let below = stack.gaps[1].tau - tau_above;
-                    let t = (-below / d.z.abs()).exp();
+                    let t = attenuation(below / d.z.abs());
                     f += beta * p * t * r.a * r.weight(p);
                 }
                 let new_dir = sample_hg(dir, slab.g, rng.next2());

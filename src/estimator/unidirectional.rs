@@ -352,7 +352,7 @@ impl Reflected {
             up: s.dir,
             a,
             p_rev: s.pdf,
-            p_fwd: base.pdf(s.dir, l.u),
+            p_fwd: base.pdf(s.dir, l.u) * crossing(scattering_depth(stack, 1, None), l.u),
             p_chain: l.pdf,
         })
     }
@@ -387,6 +387,41 @@ fn balance(a: f32, b: f32) -> f32 {
         a / (a + b)
     } else {
         0.0
+    }
+}
+
+/// Scalar optical depth (channel mean) of the *scattering* slabs of gap `g`, below depth `z` of
+/// slab `from` (or the whole gap): where the walk crosses them it survives a collision only by
+/// chance, with probability about `exp(-depth / |cos|)` (see `crossing`).
+fn scattering_depth(stack: &Stack, g: usize, from: Option<(usize, f32)>) -> f32 {
+    let mut tau = 0.0;
+    let mut top = 0.0;
+    for (i, s) in stack.slabs_of(g).iter().enumerate() {
+        let bottom = top + s.thickness;
+        let part = match from {
+            Some((slab, _)) if i < slab => 0.0,
+            Some((slab, z)) if i == slab => (bottom - z).max(0.0),
+            _ => s.thickness,
+        };
+        if s.scatters {
+            tau += s.sigma_t.element_sum() / 3.0 * part;
+        }
+        top = bottom;
+    }
+    tau
+}
+
+/// The factor a strategy's MIS density takes for crossing `depth` along `dir` by free flight:
+/// a connection carries the transmittance analytically, a sampled direction must get across
+/// without colliding. Any function of the path keeps the weights a partition of unity; this
+/// one (the grey-medium crossing probability) lets dense media hand their paths to the
+/// strategies that cross them analytically.
+#[inline]
+fn crossing(depth: f32, dir: Vec3) -> f32 {
+    if depth > 0.0 {
+        (-depth / dir.z.abs()).exp()
+    } else {
+        1.0
     }
 }
 
@@ -441,6 +476,12 @@ pub fn eval_path(
         let g = stack.interfaces[1].ggx;
         (g.ax * g.ay).sqrt() < NARROW_ALPHA
     };
+    // Scattering depth of the gap under the top, for the three-way weights.
+    let depth1 = if tw {
+        scattering_depth(stack, 1, None)
+    } else {
+        0.0
+    };
     let refl = if tw {
         Reflected::new(stack, &mut chain, exit, rng)
     } else {
@@ -450,7 +491,7 @@ pub fn eval_path(
         // The entry's refraction connected to the reflected link.
         let top = &stack.interfaces[0];
         let d = -r.up;
-        let w = r.weight(top.pdf_transmission(wi, d));
+        let w = r.weight(top.pdf_transmission(wi, d) * crossing(depth1, d));
         f += top.eval(wi, d) * stack.gap_transmittance(1, d) * r.a * w;
     }
     let mut beta = Rgb::ONE;
@@ -486,11 +527,13 @@ pub fn eval_path(
                     let p = phase(-dir, d, slab.g);
                     let below = stack.gaps[1].tau - tau_above;
                     let t = attenuation(below / d.z.abs());
-                    f += beta * p * t * r.a * r.weight(p);
+                    let depth = scattering_depth(stack, 1, Some((pos.slab as usize, pos.z)));
+                    f += beta * p * t * r.a * r.weight(p * crossing(depth, d));
                 }
                 let new_dir = sample_hg(dir, slab.g, rng.next2());
                 prev = if in_gap1 && new_dir.z < 0.0 {
-                    Prev::DownFrom(phase(-dir, new_dir, slab.g))
+                    let depth = scattering_depth(stack, 1, Some((pos.slab as usize, pos.z)));
+                    Prev::DownFrom(phase(-dir, new_dir, slab.g) * crossing(depth, new_dir))
                 } else {
                     Prev::Other
                 };
@@ -512,19 +555,23 @@ pub fn eval_path(
                             if exit.k(eg) == 0 || l.pdf == f32::INFINITY {
                                 1.0
                             } else if let (true, 1, Prev::DownFrom(p1)) = (tw, j, prev) {
-                                three_weights(p1, l.pdf, it.pdf(a, l.u), it.pdf(l.u, a))[0]
+                                let pf = it.pdf(a, l.u) * crossing(depth1, l.u);
+                                three_weights(p1, l.pdf, pf, it.pdf(l.u, a))[0]
                             } else {
-                                balance(l.pdf, it.pdf(a, l.u))
+                                let depth = scattering_depth(stack, eg, None);
+                                balance(l.pdf, it.pdf(a, l.u) * crossing(depth, l.u))
                             }
                         } else {
                             match prev {
                                 Prev::Entry => 1.0,
                                 Prev::ExitReflection(p, _) if p == f32::INFINITY => 1.0,
                                 Prev::ExitReflection(p, Some((p1, pr))) if j == 0 => {
-                                    three_weights(p1, it.pdf_transmission(l.u, a), p, pr)[1]
+                                    let pf = p * crossing(depth1, a);
+                                    three_weights(p1, it.pdf_transmission(l.u, a), pf, pr)[1]
                                 }
                                 Prev::ExitReflection(p, _) => {
-                                    balance(p, it.pdf_transmission(l.u, a))
+                                    let depth = scattering_depth(stack, pos.gap, None);
+                                    balance(p * crossing(depth, a), it.pdf_transmission(l.u, a))
                                 }
                                 Prev::DownFrom(_) | Prev::Other => 0.0,
                             }
@@ -538,7 +585,7 @@ pub fn eval_path(
                 if let (0, false, Some(r)) = (j, above, refl) {
                     // A reflection under the top, down along the reflected link.
                     let d = -r.up;
-                    let w = r.weight(it.pdf(a, d));
+                    let w = r.weight(it.pdf(a, d) * crossing(depth1, d));
                     f += beta * it.eval(a, d) * stack.gap_transmittance(1, d) * r.a * w;
                 }
                 let s = if outermost(stack, j, above) {
@@ -552,8 +599,10 @@ pub fn eval_path(
                 beta *= s.weight;
                 let reflected = (s.dir.z > 0.0) == (a.z > 0.0);
                 prev = match (tw, j, prev) {
-                    (true, 0, Prev::Entry) => Prev::DownFrom(s.pdf),
-                    (true, 0, _) if reflected && !above => Prev::DownFrom(s.pdf),
+                    (true, 0, Prev::Entry) => Prev::DownFrom(s.pdf * crossing(depth1, s.dir)),
+                    (true, 0, _) if reflected && !above => {
+                        Prev::DownFrom(s.pdf * crossing(depth1, s.dir))
+                    }
                     (true, 1, Prev::DownFrom(p1)) if reflected => {
                         Prev::ExitReflection(s.pdf, Some((p1, it.pdf(s.dir, a))))
                     }

@@ -9,11 +9,14 @@
 // Maximum number of entries in `LayeredMaterial::layers` (interfaces and media together).
 #define LAYERED_MAX_LAYERS 64
 
-// A parameter that names no texture.
-#define LAYERED_NO_TEXTURE -1
+// A parameter (or `normal_map`) that names no texture: 0, so that a zero-initialised
+// `LayeredParam` is the constant `value`. Texture ids start at 1.
+#define LAYERED_NO_TEXTURE 0
 
-// Version of the descriptor layout, also encoded in `layered_version()`.
-#define LAYERED_ABI_VERSION 1
+// Version of the C ABI (the descriptor layout and the meaning of its fields), returned by
+// `layered_abi_version()`. A program compiled against this header should check that
+// `layered_abi_version() == LAYERED_ABI_VERSION` before calling anything else.
+#define LAYERED_ABI_VERSION 2
 
 // `LayeredMaterial::flags`: an opaque stack looks the same from below as from above (thin
 // shells). Without it an opaque stack is black from below. Transmissive stacks ignore it.
@@ -135,8 +138,8 @@ typedef uint32_t LayeredEstimator;
 #endif // __cplusplus
 
 // Argument of the texture callback.
-typedef struct {
-  // Texture id named by the parameter.
+typedef struct LayeredTextureQuery {
+  // Texture id named by the parameter (>= 1).
   int32_t texture;
   // Index of the layer whose parameter is resolved.
   uint32_t layer;
@@ -150,48 +153,50 @@ typedef struct {
 
 // Texture callback: writes the texel into `out[0..4]`. Called once per shading point and
 // parameter, possibly from many threads at once.
-typedef void (*LayeredTextureFn)(void *user, const LayeredTextureQuery *query, float *out);
+typedef void (*LayeredTextureFn)(void *user, const struct LayeredTextureQuery *query, float *out);
 
 // A scalar or RGB parameter: a constant, or a texture id resolved through the material's
-// texture callback. Scalars use `value[0]` (and `out[0]` of the callback).
-typedef struct {
+// texture callback. Scalars use `value[0]` (and `out[0]` of the callback). Zero-initialised
+// (`(LayeredParam){{0.8f, 0.8f, 0.8f}}` in C) it is the constant: `texture` 0 names no texture.
+typedef struct LayeredParam {
   float value[3];
-  // Texture id passed to the callback, or `LAYERED_NO_TEXTURE` for the constant `value`.
+  // Texture id (>= 1) passed to the callback, or `LAYERED_NO_TEXTURE` (0) for the constant
+  // `value`. Negative ids are invalid.
   int32_t texture;
 } LayeredParam;
 
 // One entry of the stack. Which fields are read depends on `kind`; the others are ignored.
-typedef struct {
+typedef struct LayeredLayer {
   // A `LayeredLayerKind`.
   uint32_t kind;
   // Dielectric: IOR of the material below the interface, in (0, 100].
-  LayeredParam ior;
+  struct LayeredParam ior;
   // Conductor: real part of the absolute complex IOR, RGB, in (0, 100].
-  LayeredParam eta;
+  struct LayeredParam eta;
   // Conductor: imaginary part of the absolute complex IOR, RGB, in [0, 1e6].
-  LayeredParam k;
+  struct LayeredParam k;
   // Dielectric/conductor: GGX roughness along the tangent (x) and bitangent (y), in [0, 1].
   // Both 0: an exact smooth interface (delta lobes); otherwise values below 1e-4 are raised
   // to 1e-4.
-  LayeredParam alpha_u;
-  LayeredParam alpha_v;
+  struct LayeredParam alpha_u;
+  struct LayeredParam alpha_v;
   // Diffuse: reflectance in [0, 1]. Medium: single-scattering albedo in [0, 1].
-  LayeredParam albedo;
+  struct LayeredParam albedo;
   // Interfaces: texture id of a tangent-space normal map (the callback writes the normal in
   // out[0..3]; it is normalised, zero length or straight down means unperturbed, and tilts
-  // are limited to z >= 0.02), or `LAYERED_NO_TEXTURE`.
+  // are limited to z >= 0.02), id >= 1, or `LAYERED_NO_TEXTURE` (0).
   int32_t normal_map;
   // Medium: thickness in depth units, in [0, 1e6].
-  LayeredParam thickness;
+  struct LayeredParam thickness;
   // Medium: extinction coefficient per depth unit, RGB, in [0, 1e6].
-  LayeredParam sigma_t;
+  struct LayeredParam sigma_t;
   // Medium: Henyey-Greenstein asymmetry in [-0.999, 0.999].
-  LayeredParam g;
+  struct LayeredParam g;
 } LayeredLayer;
 
 // The layered material. Fill with `layered_material_init()`, then set `num_layers` and
 // `layers[0..num_layers]`, top first.
-typedef struct {
+typedef struct LayeredMaterial {
   // `sizeof(LayeredMaterial)`; set by `layered_material_init()`.
   uint32_t struct_size;
   uint32_t num_layers;
@@ -203,11 +208,11 @@ typedef struct {
   uint32_t flags;
   LayeredTextureFn texture_fn;
   void *texture_user;
-  LayeredLayer layers[LAYERED_MAX_LAYERS];
+  struct LayeredLayer layers[LAYERED_MAX_LAYERS];
 } LayeredMaterial;
 
 // Error details from validation and from the JSON loader.
-typedef struct {
+typedef struct LayeredError {
   // A `LayeredStatus`.
   uint32_t status;
   // Index of the offending layer, or -1 for the material itself.
@@ -222,7 +227,7 @@ typedef struct {
 } LayeredError;
 
 // Where the material is shaded; forwarded to the texture callback.
-typedef struct {
+typedef struct LayeredShadingPoint {
   float uv[2];
   float position[3];
   float normal[3];
@@ -231,7 +236,7 @@ typedef struct {
 } LayeredShadingPoint;
 
 // Statistics of an `layered_eval_ex` call.
-typedef struct {
+typedef struct LayeredEvalStats {
   // Paths traced.
   uint32_t paths;
   // Scattering vertices over all paths.
@@ -245,7 +250,7 @@ typedef struct {
 // Result of `layered_sample`. Neither `LAYERED_SAMPLE_REFLECTION` nor
 // `LAYERED_SAMPLE_TRANSMISSION` set means "no sample" (the walk was absorbed; `CAP_HIT` may
 // be set if it was stopped by the safety cap); weight and pdf are then 0.
-typedef struct {
+typedef struct LayeredSample {
   float wo[3];
   // f * |cos(wo)| / p, from the path throughput (not eval/pdf).
   float weight[3];
@@ -261,6 +266,11 @@ extern "C" {
 // Library version as `(major << 16) | (minor << 8) | patch`.
 uint32_t layered_version(void);
 
+// The library's `LAYERED_ABI_VERSION`: a program should check that it equals the header's
+// `LAYERED_ABI_VERSION` before calling anything else (the struct layouts and the meaning of
+// their fields differ between ABI versions).
+uint32_t layered_abi_version(void);
+
 // Static, NUL-terminated name of a status code (never NULL).
 const char *layered_status_str(uint32_t status);
 
@@ -269,22 +279,22 @@ const char *layered_status_str(uint32_t status);
 //
 // # Safety
 // `material` is NULL or points to writable memory of `sizeof(LayeredMaterial)` bytes.
-void layered_material_init(LayeredMaterial *material);
+void layered_material_init(struct LayeredMaterial *material);
 
 // Checks the descriptor. On failure returns the status and, if `error` is not NULL, writes
 // which layer and field are wrong.
 //
 // # Safety
 // `material` is NULL or a valid `LayeredMaterial`; `error` is NULL or writable.
-LayeredStatus layered_validate(const LayeredMaterial *material, LayeredError *error);
+LayeredStatus layered_validate(const struct LayeredMaterial *material, struct LayeredError *error);
 
 // Evaluates the BSDF value f(wi, wo) (without the cosine) with one Monte Carlo path.
 // See `layered_eval_ex`.
 //
 // # Safety
 // As `layered_eval_ex`.
-LayeredStatus layered_eval(const LayeredMaterial *material,
-                           const LayeredShadingPoint *point,
+LayeredStatus layered_eval(const struct LayeredMaterial *material,
+                           const struct LayeredShadingPoint *point,
                            const float *wi,
                            const float *wo,
                            uint64_t seed,
@@ -298,34 +308,55 @@ LayeredStatus layered_eval(const LayeredMaterial *material,
 //
 // # Safety
 // Pointers are NULL or valid: `wi`, `wo` 3 floats, `out_f` 3 writable floats.
-LayeredStatus layered_eval_ex(const LayeredMaterial *material,
-                              const LayeredShadingPoint *point,
+LayeredStatus layered_eval_ex(const struct LayeredMaterial *material,
+                              const struct LayeredShadingPoint *point,
                               const float *wi,
                               const float *wo,
                               uint64_t seed,
                               uint32_t samples,
                               float *out_f,
-                              LayeredEvalStats *stats);
+                              struct LayeredEvalStats *stats);
 
 // Samples an outgoing direction by a random walk from `wi` through the stack. `out->weight`
 // is f·|cos wo|/p taken directly from the path throughput (unbiased); `out->pdf` is
 // `layered_pdf(wi, wo)` for MIS. `out->flags == 0` means the walk was absorbed (no sample).
+// Every random number is drawn from `seed`; see `layered_sample_ex` to supply the first ones.
 //
 // # Safety
 // Pointers are NULL or valid: `wi` 3 floats, `out` writable.
-LayeredStatus layered_sample(const LayeredMaterial *material,
-                             const LayeredShadingPoint *point,
+LayeredStatus layered_sample(const struct LayeredMaterial *material,
+                             const struct LayeredShadingPoint *point,
                              const float *wi,
                              uint64_t seed,
-                             LayeredSample *out);
+                             struct LayeredSample *out);
+
+// `layered_sample` with the walk's first decisions driven by the caller's own uniform numbers
+// (a stratified, QMC or blue-noise sampler), the rest drawn from `seed`. `u` is NULL (exactly
+// `layered_sample`) or 3 numbers in [0, 1] (1 is taken as the largest float below 1): the
+// first three numbers the walk uses. When the top layer is an interface (the usual stack),
+// `u[0], u[1]` choose the first scattered direction (its microfacet normal, or the
+// cosine-weighted direction of a diffuse top) and `u[2]` its lobe (reflection or refraction,
+// by Fresnel); stratifying them over a pixel's samples lowers the variance of the mean
+// weight. For a fixed `seed`, the numbers after `u` do not depend on `u`, so use a different
+// `seed` per sample as with `layered_sample`. A number outside [0, 1] or NaN gives
+// `LAYERED_STATUS_INVALID_ARGUMENT`.
+//
+// # Safety
+// Pointers are NULL or valid: `wi` and `u` 3 floats, `out` writable.
+LayeredStatus layered_sample_ex(const struct LayeredMaterial *material,
+                                const struct LayeredShadingPoint *point,
+                                const float *wi,
+                                uint64_t seed,
+                                const float *u,
+                                struct LayeredSample *out);
 
 // The approximate, normalised density of `layered_sample` for MIS (deterministic; `seed` is
 // accepted for future stochastic estimators and ignored). Positive wherever f > 0.
 //
 // # Safety
 // Pointers are NULL or valid: `wi`, `wo` 3 floats, `out_pdf` writable.
-LayeredStatus layered_pdf(const LayeredMaterial *material,
-                          const LayeredShadingPoint *point,
+LayeredStatus layered_pdf(const struct LayeredMaterial *material,
+                          const struct LayeredShadingPoint *point,
                           const float *wi,
                           const float *wo,
                           uint64_t seed,
@@ -342,8 +373,8 @@ LayeredStatus layered_pdf(const LayeredMaterial *material,
 LayeredStatus layered_material_from_json(const char *json,
                                          size_t len,
                                          const char *name,
-                                         LayeredMaterial *out,
-                                         LayeredError *error);
+                                         struct LayeredMaterial *out,
+                                         struct LayeredError *error);
 
 // Lists the names of `materials` in a JSON document as NUL-separated strings in `buf`
 // (capacity `cap` bytes) and their number in `*count`.
@@ -356,7 +387,7 @@ LayeredStatus layered_json_material_names(const char *json,
                                           char *buf,
                                           size_t cap,
                                           uint32_t *count,
-                                          LayeredError *error);
+                                          struct LayeredError *error);
 
 #ifdef __cplusplus
 }  // extern "C"

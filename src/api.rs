@@ -81,6 +81,16 @@ pub fn sample(
     wi: [f32; 3],
     seed: u64,
 ) -> Result<LayeredSample, LayeredStatus> {
+    sample_with(m, p, wi, Sampler::new(seed))
+}
+
+/// `sample` drawing its numbers from `rng` (e.g. one that serves caller-supplied uniforms first).
+pub fn sample_with(
+    m: &LayeredMaterial,
+    p: &LayeredShadingPoint,
+    wi: [f32; 3],
+    mut rng: Sampler,
+) -> Result<LayeredSample, LayeredStatus> {
     let wi = direction(wi)?;
     let mut stack = Stack::new();
     stack::resolve_into(m, p, Reduce::All, &mut |_| {}, &mut stack)?;
@@ -90,7 +100,6 @@ pub fn sample(
     if !usable(&stack, wi) {
         return Ok(none);
     }
-    let mut rng = Sampler::new(seed);
     let mut stats = PathStats::default();
     let Some((wo, weight, delta)) = estimator::sample(&stack, wi, &mut rng, &mut stats) else {
         return Ok(LayeredSample {

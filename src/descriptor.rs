@@ -7,11 +7,14 @@ use std::ffi::{c_char, c_void};
 /// Maximum number of entries in `LayeredMaterial::layers` (interfaces and media together).
 pub const LAYERED_MAX_LAYERS: usize = 64;
 
-/// A parameter that names no texture.
-pub const LAYERED_NO_TEXTURE: i32 = -1;
+/// A parameter (or `normal_map`) that names no texture: 0, so that a zero-initialised
+/// `LayeredParam` is the constant `value`. Texture ids start at 1.
+pub const LAYERED_NO_TEXTURE: i32 = 0;
 
-/// Version of the descriptor layout, also encoded in `layered_version()`.
-pub const LAYERED_ABI_VERSION: u32 = 1;
+/// Version of the C ABI (the descriptor layout and the meaning of its fields), returned by
+/// `layered_abi_version()`. A program compiled against this header should check that
+/// `layered_abi_version() == LAYERED_ABI_VERSION` before calling anything else.
+pub const LAYERED_ABI_VERSION: u32 = 2;
 
 /// Kind of one entry of the stack (`LayeredLayer::kind`).
 #[repr(u32)]
@@ -73,12 +76,14 @@ impl LayeredEstimator {
 }
 
 /// A scalar or RGB parameter: a constant, or a texture id resolved through the material's
-/// texture callback. Scalars use `value[0]` (and `out[0]` of the callback).
+/// texture callback. Scalars use `value[0]` (and `out[0]` of the callback). Zero-initialised
+/// (`(LayeredParam){{0.8f, 0.8f, 0.8f}}` in C) it is the constant: `texture` 0 names no texture.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LayeredParam {
     pub value: [f32; 3],
-    /// Texture id passed to the callback, or `LAYERED_NO_TEXTURE` for the constant `value`.
+    /// Texture id (>= 1) passed to the callback, or `LAYERED_NO_TEXTURE` (0) for the constant
+    /// `value`. Negative ids are invalid.
     pub texture: i32,
 }
 
@@ -118,7 +123,7 @@ pub struct LayeredLayer {
     pub albedo: LayeredParam,
     /// Interfaces: texture id of a tangent-space normal map (the callback writes the normal in
     /// out[0..3]; it is normalised, zero length or straight down means unperturbed, and tilts
-    /// are limited to z >= 0.02), or `LAYERED_NO_TEXTURE`.
+    /// are limited to z >= 0.02), id >= 1, or `LAYERED_NO_TEXTURE` (0).
     pub normal_map: i32,
     /// Medium: thickness in depth units, in [0, 1e6].
     pub thickness: LayeredParam,
@@ -132,7 +137,7 @@ pub struct LayeredLayer {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LayeredTextureQuery {
-    /// Texture id named by the parameter.
+    /// Texture id named by the parameter (>= 1).
     pub texture: i32,
     /// Index of the layer whose parameter is resolved.
     pub layer: u32,

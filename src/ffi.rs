@@ -6,6 +6,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use crate::api;
 use crate::descriptor::*;
+use crate::rng::Sampler;
 use crate::status::{Error, LayeredStatus};
 
 /// Runs `body` and turns a panic into `LAYERED_STATUS_INTERNAL`, so that no unwind ever
@@ -13,6 +14,9 @@ use crate::status::{Error, LayeredStatus};
 fn guard(body: impl FnOnce() -> LayeredStatus) -> LayeredStatus {
     catch_unwind(AssertUnwindSafe(body)).unwrap_or(LayeredStatus::Internal)
 }
+
+/// The largest `f32` below 1: where a caller's uniform 1.0 goes.
+const ONE_MINUS_EPSILON: f32 = 1.0 - f32::EPSILON / 2.0;
 
 unsafe fn read_dir(p: *const f32) -> Option<[f32; 3]> {
     if p.is_null() {
@@ -72,6 +76,14 @@ pub extern "C" fn layered_version() -> u32 {
     (v(env!("CARGO_PKG_VERSION_MAJOR")) << 16)
         | (v(env!("CARGO_PKG_VERSION_MINOR")) << 8)
         | v(env!("CARGO_PKG_VERSION_PATCH"))
+}
+
+/// The library's `LAYERED_ABI_VERSION`: a program should check that it equals the header's
+/// `LAYERED_ABI_VERSION` before calling anything else (the struct layouts and the meaning of
+/// their fields differ between ABI versions).
+#[no_mangle]
+pub extern "C" fn layered_abi_version() -> u32 {
+    LAYERED_ABI_VERSION
 }
 
 /// Static, NUL-terminated name of a status code (never NULL).
@@ -201,6 +213,7 @@ pub unsafe extern "C" fn layered_eval_ex(
 /// Samples an outgoing direction by a random walk from `wi` through the stack. `out->weight`
 /// is f·|cos wo|/p taken directly from the path throughput (unbiased); `out->pdf` is
 /// `layered_pdf(wi, wo)` for MIS. `out->flags == 0` means the walk was absorbed (no sample).
+/// Every random number is drawn from `seed`; see `layered_sample_ex` to supply the first ones.
 ///
 /// # Safety
 /// Pointers are NULL or valid: `wi` 3 floats, `out` writable.
@@ -210,6 +223,31 @@ pub unsafe extern "C" fn layered_sample(
     point: *const LayeredShadingPoint,
     wi: *const f32,
     seed: u64,
+    out: *mut LayeredSample,
+) -> LayeredStatus {
+    layered_sample_ex(material, point, wi, seed, std::ptr::null(), out)
+}
+
+/// `layered_sample` with the walk's first decisions driven by the caller's own uniform numbers
+/// (a stratified, QMC or blue-noise sampler), the rest drawn from `seed`. `u` is NULL (exactly
+/// `layered_sample`) or 3 numbers in [0, 1] (1 is taken as the largest float below 1): the
+/// first three numbers the walk uses. When the top layer is an interface (the usual stack),
+/// `u[0], u[1]` choose the first scattered direction (its microfacet normal, or the
+/// cosine-weighted direction of a diffuse top) and `u[2]` its lobe (reflection or refraction,
+/// by Fresnel); stratifying them over a pixel's samples lowers the variance of the mean
+/// weight. For a fixed `seed`, the numbers after `u` do not depend on `u`, so use a different
+/// `seed` per sample as with `layered_sample`. A number outside [0, 1] or NaN gives
+/// `LAYERED_STATUS_INVALID_ARGUMENT`.
+///
+/// # Safety
+/// Pointers are NULL or valid: `wi` and `u` 3 floats, `out` writable.
+#[no_mangle]
+pub unsafe extern "C" fn layered_sample_ex(
+    material: *const LayeredMaterial,
+    point: *const LayeredShadingPoint,
+    wi: *const f32,
+    seed: u64,
+    u: *const f32,
     out: *mut LayeredSample,
 ) -> LayeredStatus {
     guard(|| {
@@ -224,7 +262,16 @@ pub unsafe extern "C" fn layered_sample(
             Ok(m) => m,
             Err(s) => return s,
         };
-        match api::sample(m, &point_or_default(point), wi, seed) {
+        let rng = match read_dir(u) {
+            None => Sampler::new(seed),
+            Some(u) => {
+                if !u.iter().all(|x| (0.0..=1.0).contains(x)) {
+                    return LayeredStatus::InvalidArgument;
+                }
+                Sampler::with_prefix(seed, u.map(|x| x.min(ONE_MINUS_EPSILON)))
+            }
+        };
+        match api::sample_with(m, &point_or_default(point), wi, rng) {
             Ok(s) => {
                 out.write(s);
                 LayeredStatus::Ok

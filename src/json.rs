@@ -36,8 +36,8 @@
 //! `"unidirectional"`, the only one so far). A scalar is a number; an RGB value is a number
 //! (grey) or `[r, g, b]`; `alpha` is a number (isotropic) or `[alpha_u, alpha_v]`. Any scalar or
 //! RGB parameter (and each element of `alpha`) may instead be `{"texture": N}`, an integer
-//! texture id `N >= 0` resolved by the material's texture callback; `normal_map` is a texture id
-//! (`3` or `{"texture": 3}`).
+//! texture id `N >= 1` (the id the material's texture callback receives; 0 is reserved for "no
+//! texture"); `normal_map` is a texture id (`3` or `{"texture": 3}`).
 //!
 //! Strictness: an unknown key anywhere (a typo), a value of the wrong type, a missing required
 //! key, a number that does not fit a finite `f32` are errors; so is everything
@@ -165,7 +165,7 @@ fn name_list(names: &[&str]) -> String {
 }
 
 fn parse(text: &[u8]) -> Result<Value, Error> {
-    serde_json::from_slice::<Value>(text).map_err(|e| {
+    let doc = serde_json::from_slice::<Value>(text).map_err(|e| {
         let mut msg = e.to_string();
         // serde_json appends " at line L column C"; the Error carries them separately.
         if let Some(at) = msg.rfind(" at line ") {
@@ -175,7 +175,52 @@ fn parse(text: &[u8]) -> Result<Value, Error> {
         err.line = e.line() as u32;
         err.column = e.column() as u32;
         err
-    })
+    })?;
+    // serde_json keeps the last of two equal keys; a file that says two things is refused,
+    // as an unknown key is.
+    if let Some(d) = first_duplicate(text) {
+        let (fl, fc) = line_column(text, d.first);
+        let layer = d
+            .path
+            .windows(2)
+            .rev()
+            .find_map(|w| match w {
+                [Seg::Key(k), Seg::Index(i)] if k == "layers" => Some(*i as i32),
+                _ => None,
+            })
+            .unwrap_or(-1);
+        let mut e = Error::new(
+            LayeredStatus::JsonSchema,
+            layer,
+            known_key(&d.key),
+            format!(
+                "duplicate key \"{}\" (first at line {fl}, column {fc}): each key may appear once",
+                d.key
+            ),
+        );
+        (e.line, e.column) = line_column(text, d.at);
+        return Err(e);
+    }
+    Ok(doc)
+}
+
+/// The key as a static string when it is one the file format knows (for `Error::field`).
+fn known_key(key: &str) -> Option<&'static str> {
+    const OTHERS: &[&str] = &[
+        "interface",
+        "medium",
+        "ior",
+        "eta",
+        "k",
+        "alpha",
+        "normal_map",
+        "texture",
+    ];
+    [MATERIAL_KEYS, LIBRARY_KEYS, MEDIUM_KEYS, OTHERS]
+        .iter()
+        .flat_map(|keys| keys.iter())
+        .find(|k| **k == key)
+        .copied()
 }
 
 /// The `materials` object of a library document, after checking its top-level keys.
@@ -216,6 +261,28 @@ fn materials_of<'v>(l: &Loader, doc: &'v Value) -> Result<&'v Map<String, Value>
             "the document has no \"materials\" object".into(),
         )),
     }
+}
+
+/// Renames a validation error's C field (and its message) to the key the file uses: a file
+/// has `layers`, `alpha`, `interface`/`medium` and `two_sided`, not `num_layers`, `alpha_u`,
+/// `kind` and `flags`.
+fn in_file_words(e: &mut Error, layers: &[Value]) {
+    let layer = usize::try_from(e.layer).ok().and_then(|i| layers.get(i));
+    e.field = match e.field {
+        Some("num_layers") => {
+            if e.status == LayeredStatus::NoLayers {
+                e.message = "\"layers\" is empty: a material needs at least one layer".into();
+            }
+            Some("layers")
+        }
+        Some("alpha_u" | "alpha_v") => Some("alpha"),
+        Some("flags") => Some("two_sided"),
+        Some("kind") => match layer {
+            Some(Value::Object(o)) if o.contains_key("medium") => Some("medium"),
+            _ => Some("interface"),
+        },
+        f => f,
+    };
 }
 
 fn type_name(v: &Value) -> &'static str {
@@ -350,7 +417,7 @@ impl Loader<'_> {
                 return Err(self.err(
                     S::JsonSchema,
                     -1,
-                    Some("flags"),
+                    Some("two_sided"),
                     &path,
                     false,
                     format!(
@@ -416,6 +483,7 @@ impl Loader<'_> {
             if let Some(at) = locate(self.text, &path, false) {
                 (e.line, e.column) = line_column(self.text, at);
             }
+            in_file_words(&mut e, layers);
             return Err(e);
         }
         Ok(m)
@@ -579,7 +647,7 @@ impl Loader<'_> {
             return Err(self.err(
                 LayeredStatus::JsonSchema,
                 li,
-                Some("kind"),
+                Some("interface"),
                 &kind_path,
                 false,
                 format!(
@@ -597,7 +665,7 @@ impl Loader<'_> {
             return Err(self.err(
                 LayeredStatus::InvalidKind,
                 li,
-                Some("kind"),
+                Some("interface"),
                 &kind_path,
                 false,
                 format!(
@@ -694,14 +762,14 @@ impl Loader<'_> {
                     &a[0],
                     Shape::Scalar,
                     li,
-                    "alpha_u",
+                    "alpha",
                     &join(&apath, &[Seg::Index(0)]),
                 )?;
                 let v = self.param(
                     &a[1],
                     Shape::Scalar,
                     li,
-                    "alpha_v",
+                    "alpha",
                     &join(&apath, &[Seg::Index(1)]),
                 )?;
                 Ok((u, v))
@@ -784,7 +852,8 @@ impl Loader<'_> {
         }
     }
 
-    /// `{"texture": N}` (or, for `normal_map`, a bare `N`) with `N` an integer in [0, i32::MAX].
+    /// `{"texture": N}` (or, for `normal_map`, a bare `N`) with `N` an integer in [1, i32::MAX]:
+    /// the id the callback receives (0 is `LAYERED_NO_TEXTURE`, so it cannot be named).
     fn texture_id(
         &self,
         v: &Value,
@@ -813,7 +882,7 @@ impl Loader<'_> {
             _ => (v, path.to_vec()),
         };
         match n.as_u64() {
-            Some(id) if id <= i32::MAX as u64 => Ok(id as i32),
+            Some(id @ 1..) if id <= i32::MAX as u64 => Ok(id as i32),
             _ => Err(self.err(
                 LayeredStatus::JsonSchema,
                 li,
@@ -821,7 +890,7 @@ impl Loader<'_> {
                 &npath,
                 false,
                 format!(
-                    "a texture id must be an integer in [0, {}], found {n}",
+                    "a texture id must be an integer in [1, {}] (ids start at 1), found {n}",
                     i32::MAX
                 ),
             )),
@@ -984,6 +1053,80 @@ fn find_key(t: &[u8], i: usize, key: &str) -> Option<(usize, usize)> {
         j = skip_ws(t, j + 1);
     }
     found
+}
+
+/// A key that appears twice in one object: the path to that object, the key, and the byte
+/// offsets of its second and first occurrences.
+struct Duplicate {
+    path: Vec<Seg>,
+    key: String,
+    at: usize,
+    first: usize,
+}
+
+/// The first duplicate key of the (already parsed, hence valid and at most 128 levels deep)
+/// document, in text order.
+fn first_duplicate(t: &[u8]) -> Option<Duplicate> {
+    scan_duplicates(t, skip_ws(t, 0), &mut Vec::new()).err()
+}
+
+/// Scans the value at `i`; returns the offset after it, or the first duplicate inside it.
+fn scan_duplicates(t: &[u8], i: usize, path: &mut Vec<Seg>) -> Result<usize, Duplicate> {
+    let end = t.len();
+    match t.get(i) {
+        Some(b'{') => {
+            let mut seen = std::collections::HashMap::new();
+            let mut j = skip_ws(t, i + 1);
+            while t.get(j) == Some(&b'"') {
+                let Some(kend) = skip_string(t, j) else {
+                    return Ok(end);
+                };
+                let Ok(key) = serde_json::from_slice::<String>(&t[j..kend]) else {
+                    return Ok(end);
+                };
+                if let Some(&first) = seen.get(&key) {
+                    return Err(Duplicate {
+                        path: path.clone(),
+                        key,
+                        at: j,
+                        first,
+                    });
+                }
+                seen.insert(key.clone(), j);
+                j = skip_ws(t, kend);
+                if t.get(j) != Some(&b':') {
+                    return Ok(end);
+                }
+                path.push(Seg::Key(key));
+                let after = scan_duplicates(t, skip_ws(t, j + 1), path)?;
+                path.pop();
+                j = skip_ws(t, after);
+                if t.get(j) != Some(&b',') {
+                    break;
+                }
+                j = skip_ws(t, j + 1);
+            }
+            Ok(j + 1)
+        }
+        Some(b'[') => {
+            let mut j = skip_ws(t, i + 1);
+            let mut n = 0;
+            while !matches!(t.get(j), Some(b']') | None) {
+                path.push(Seg::Index(n));
+                let after = scan_duplicates(t, j, path)?;
+                path.pop();
+                j = skip_ws(t, after);
+                if t.get(j) != Some(&b',') {
+                    break;
+                }
+                j = skip_ws(t, j + 1);
+                n += 1;
+            }
+            Ok(j + 1)
+        }
+        Some(_) => Ok(skip_value(t, i).unwrap_or(end)),
+        None => Ok(end),
+    }
 }
 
 /// In the array at `i`, the offset of element `n`.

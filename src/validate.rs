@@ -35,6 +35,11 @@ const FIELDS: &[(&str, &CStr)] = &[
     ("alpha", c"alpha"),
     ("medium", c"medium"),
     ("materials", c"materials"),
+    // Keys of the JSON file that have no field of the same name.
+    ("interface", c"interface"),
+    ("two_sided", c"two_sided"),
+    ("textures", c"textures"),
+    ("texture", c"texture"),
 ];
 
 /// Static C string for a field name used in an `Error` (NULL if unknown).
@@ -251,7 +256,10 @@ fn check<const MSG: bool>(m: &LayeredMaterial) -> Result<(), Error> {
                         S::InvalidValue,
                         li,
                         field,
-                        msg!("texture id {} is negative", p.texture),
+                        msg!(
+                            "texture id {} is negative (ids start at 1; 0 is the constant value)",
+                            p.texture
+                        ),
                     ));
                 }
                 if m.texture_fn.is_none() {
@@ -287,7 +295,10 @@ fn check<const MSG: bool>(m: &LayeredMaterial) -> Result<(), Error> {
                     S::InvalidValue,
                     li,
                     "normal_map",
-                    msg!("texture id {} is negative", layer.normal_map),
+                    msg!(
+                        "texture id {} is negative (ids start at 1; 0 is no normal map)",
+                        layer.normal_map
+                    ),
                 ));
             }
             if m.texture_fn.is_none() {

@@ -84,7 +84,7 @@ fn param_mut<'a>(l: &'a mut LayeredLayer, field: &str) -> &'a mut LayeredParam {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Texture callback: texture id 0 returns `param`, id 1 returns `normal` (pure, thread-safe).
+// Texture callback: texture id 1 returns `normal`, any other id `param` (pure, thread-safe).
 
 #[repr(C)]
 struct Tex {
@@ -480,7 +480,7 @@ fn texture_values_per_field_and_class() {
                 rows.check(&what, || {
                     let (mut m, at) = host(kind);
                     attach(&mut m, &tex);
-                    param_mut(&mut m.layers[at], field).texture = 0;
+                    param_mut(&mut m.layers[at], field).texture = 2;
                     // Validation does not call textures: the texel shows up in the hot calls.
                     let (st, _) = validate(&m);
                     assert_eq!(st, S::Ok, "{what}: validate");
@@ -687,7 +687,7 @@ fn enums_counts_sizes_and_flags() {
                 "kind",
             ));
         }
-        for v in [-2, -100, i32::MIN] {
+        for v in [-1, -2, -100, i32::MIN] {
             rows.push((
                 format!("layer {at} normal_map {v}"),
                 Box::new(move |m| {
@@ -700,8 +700,8 @@ fn enums_counts_sizes_and_flags() {
             ));
         }
         rows.push((
-            format!("layer {at} normal_map 0 without callback"),
-            Box::new(move |m| m.layers[at].normal_map = 0),
+            format!("layer {at} normal_map 2 without callback"),
+            Box::new(move |m| m.layers[at].normal_map = 2),
             if at == 1 { S::Ok } else { S::TextureMissing },
             at as i32,
             "normal_map",

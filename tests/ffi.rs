@@ -133,7 +133,7 @@ impl Tex {
     }
 }
 
-/// Texture ids: 0 NaN, 1 +inf, 2 -inf, 3 NaN only in `out[1]`, 4 NaN only in `out[3]`
+/// Texture ids (0 is `LAYERED_NO_TEXTURE`): 21 NaN, 1 +inf, 2 -inf, 3 NaN only in `out[1]`, 4 NaN only in `out[3]`
 /// (unused alpha), 5 the constant 5.0, 6 -3.0, 7 1e9, 8 0.0, 9 (0, 0, 0) normal,
 /// 10.. procedural in uv/position/primitive (values in [0.1, 0.9]), 20 a tilted normal.
 fn texel(q: &LayeredTextureQuery) -> [f32; 4] {
@@ -142,7 +142,7 @@ fn texel(q: &LayeredTextureQuery) -> [f32; 4] {
         0.5 + 0.4 * x * (1.0 - (q.primitive_id % 3) as f32 * 0.1)
     };
     match q.texture {
-        0 => [f32::NAN; 4],
+        21 => [f32::NAN; 4],
         1 => [f32::INFINITY; 4],
         2 => [f32::NEG_INFINITY; 4],
         3 => [0.5, f32::NAN, 0.5, 0.5],
@@ -1007,9 +1007,10 @@ fn invalid_values_per_field_name_layer_and_field() {
                 &format!("{} {}: scalar reads value[0] only", c.kind, c.field),
             );
         }
-        // Negative texture ids other than LAYERED_NO_TEXTURE are invalid (even with a callback).
+        // Negative texture ids are invalid (even with a callback), -1 (ABI 1's "no texture")
+        // included.
         let tex = Tex::new();
-        for id in [-2, -100, i32::MIN] {
+        for id in [-1, -2, -100, i32::MIN] {
             let mut m = base;
             tex.attach(&mut m);
             param_mut(&mut m.layers[c.at], c.field).texture = id;
@@ -1193,6 +1194,37 @@ fn layout_errors() {
 // ---------------------------------------------------------------------------------------------
 // Textures
 
+/// A parameter written as a C constant, `(LayeredParam){{r, g, b}}` (texture 0), is that
+/// constant even when a texture callback is set: the callback is never asked, and the result is
+/// the one of the same material without a callback.
+#[test]
+fn zero_initialised_param_is_the_constant() {
+    let zeroed = |v: [f32; 3]| {
+        // SAFETY: LayeredParam is plain old data; all-zero is a valid value.
+        let mut p: LayeredParam = unsafe { std::mem::zeroed() };
+        p.value = v;
+        p
+    };
+    assert_eq!(zeroed([0.1; 3]).texture, LAYERED_NO_TEXTURE);
+    let mut plain = five(LayeredLayer::diffuse([0.5; 3]));
+    plain.layers[4].albedo = zeroed([0.8, 0.5, 0.2]);
+    plain.layers[1].sigma_t = zeroed([1.0, 2.0, 3.0]);
+    plain.layers[0].normal_map = 0;
+    let tex = Tex::new();
+    let mut with_callback = plain;
+    tex.attach(&mut with_callback);
+    assert_valid(&with_callback, "zero-initialised params with a callback");
+    assert_eq!(
+        fingerprint(&with_callback, None, 0..16),
+        fingerprint(&plain, None, 0..16)
+    );
+    assert_eq!(tex.calls(), 0, "a zero texture id reached the callback");
+    // A non-zero id is a texture: the callback is asked (11 is procedural, see `texel`).
+    with_callback.layers[4].albedo.texture = 11;
+    assert_calls_ok(&with_callback, None, "texture 11");
+    assert!(tex.calls() > 0);
+}
+
 #[test]
 fn normal_map_without_callback_or_negative() {
     for at in [0usize, 2, 4] {
@@ -1235,7 +1267,7 @@ fn texture_non_finite_values() {
         (4, "alpha_u", false),
     ];
     for (at, fld, rgb) in cases {
-        let ids: &[i32] = if rgb { &[0, 1, 2, 3] } else { &[0, 1, 2] };
+        let ids: &[i32] = if rgb { &[21, 1, 2, 3] } else { &[21, 1, 2] };
         for &id in ids {
             let mut m = five(gold());
             tex.attach(&mut m);
@@ -1255,7 +1287,7 @@ fn texture_non_finite_values() {
         );
     }
     // Diffuse albedo and normal maps.
-    for id in [0, 1, 2] {
+    for id in [21, 1, 2] {
         let mut m = five(LayeredLayer::diffuse([0.5; 3]));
         tex.attach(&mut m);
         m.layers[4].albedo = textured(id);
@@ -1946,7 +1978,7 @@ fn every_status_code_is_reachable() {
     note(validate(&m).0);
     note(eval(&ok, None, [0.0; 3], WO, 0).0);
     let mut m = ok;
-    m.layers[1].albedo.texture = 0;
+    m.layers[1].albedo.texture = 21;
     note(validate(&m).0);
     let tex = Tex::new();
     tex.attach(&mut m);

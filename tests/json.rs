@@ -150,7 +150,7 @@ fn textures_and_normal_maps() {
         {"interface": "dielectric", "ior": {"texture": 1}, "alpha": [{"texture": 2}, 0.3], "normal_map": 3},
         {"medium": {"thickness": {"texture": 4}, "sigma_t": {"texture": 5}, "albedo": [1, 1, 1], "g": {"texture": 6}}},
         {"interface": "conductor", "eta": {"texture": 7}, "k": 0, "alpha": {"texture": 8}, "normal_map": {"texture": 9}},
-        {"interface": "diffuse", "albedo": {"texture": 0}, "normal_map": 2147483647}
+        {"interface": "diffuse", "albedo": {"texture": 10}, "normal_map": 2147483647}
     ]}"#;
     let m = load_ok(text);
     // The loader leaves the callback to the host.
@@ -169,7 +169,7 @@ fn textures_and_normal_maps() {
     assert_eq!(l[2].alpha_u.texture, 8);
     assert_eq!(l[2].alpha_v.texture, 8);
     assert_eq!(l[2].normal_map, 9);
-    assert_eq!(l[3].albedo.texture, 0);
+    assert_eq!(l[3].albedo.texture, 10);
     assert_eq!(l[3].normal_map, i32::MAX);
 
     // As documented: validation needs the host's callback, and passes once it is set.
@@ -193,6 +193,8 @@ fn textures_and_normal_maps() {
 fn bad_texture_ids() {
     for (bad, needle) in [
         (r#"{"texture": -1}"#, "-1"),
+        // 0 is LAYERED_NO_TEXTURE: ids start at 1.
+        (r#"{"texture": 0}"#, "0}"),
         (r#"{"texture": 1.5}"#, "1.5"),
         (r#"{"texture": "3"}"#, "\"3\""),
         (r#"{"texture": 2147483648}"#, "2147483648"),
@@ -217,6 +219,10 @@ fn bad_texture_ids() {
     let e = load_err(text);
     assert_err(&e, LayeredStatus::JsonSchema, 0, Some("normal_map"));
     assert_eq!((e.line, e.column), pos(text, "-2"));
+    let text = "{\"layers\": [{\"interface\": \"diffuse\", \"albedo\": 1, \"normal_map\": 0}]}";
+    let e = load_err(text);
+    assert_err(&e, LayeredStatus::JsonSchema, 0, Some("normal_map"));
+    assert!(e.message.contains("ids start at 1"), "{e}");
     let e = load_err(
         "{\"layers\": [{\"interface\": \"diffuse\", \"albedo\": 1, \"normal_map\": [1]}]}",
     );
@@ -313,6 +319,125 @@ fn unknown_keys_are_errors_naming_the_key() {
     assert!(e.message.contains("did you mean \"ior\""), "{e}");
 }
 
+/// A key given twice in one object is an error at the second one (serde_json alone would keep
+/// the last silently), naming the key, the layer and where the first one is; anywhere in the
+/// document, escapes included.
+#[test]
+fn duplicate_keys_are_errors_at_the_second() {
+    let cases: &[(&str, i32, Option<&str>, &str)] = &[
+        // (text, layer, field, key as written the second time)
+        (
+            "{\"layers\": [\n  {\"interface\": \"dielectric\", \"ior\": 1.5, \"alpha\": 0.1, \"ior\": 1.7}\n]}",
+            0,
+            Some("ior"),
+            "\"ior\": 1.7",
+        ),
+        (
+            "{\"layers\": [{\"interface\": \"null\"}],\n \"layers\": []}",
+            -1,
+            Some("layers"),
+            "\"layers\": []",
+        ),
+        (
+            "{\"layers\": [\n  {\"interface\": \"dielectric\", \"ior\": 1.5, \"alpha\": 0.1},\n  {\"medium\": {\"thickness\": 1, \"sigma_t\": 1, \"albedo\": 1, \"thickness\": 2}},\n  {\"interface\": \"diffuse\", \"albedo\": 1}\n]}",
+            1,
+            Some("thickness"),
+            "\"thickness\": 2",
+        ),
+        (
+            "{\"layers\": [{\"interface\": \"diffuse\", \"albedo\": {\"texture\": 1, \"texture\": 2}}]}",
+            0,
+            Some("texture"),
+            "\"texture\": 2",
+        ),
+        // The same key spelt with an escape.
+        (
+            "{\"layers\": [{\"interface\": \"diffuse\", \"albedo\": 1, \"alb\\u0065do\": 0.5}]}",
+            0,
+            Some("albedo"),
+            "\"alb\\u0065do\"",
+        ),
+        // A key the format does not know: still the duplicate error, first.
+        (
+            "{\"layers\": [{\"interface\": \"null\"}], \"x\": 1, \"x\": 2}",
+            -1,
+            None,
+            "\"x\": 2",
+        ),
+    ];
+    for &(text, layer, field, needle) in cases {
+        let e = load_err(text);
+        assert_err(&e, LayeredStatus::JsonSchema, layer, field);
+        assert!(e.message.contains("duplicate key"), "{e}");
+        assert_eq!((e.line, e.column), pos(text, needle), "{e} in\n{text}");
+    }
+    // The first occurrence is named too.
+    let e = load_err(cases[0].0);
+    assert!(e.message.contains("first at line 2, column 31"), "{e}");
+    // In a library: in any material, and for the list of names as well.
+    let lib = r#"{"materials": {"a": {"layers": [{"interface": "null"}]},
+                   "b": {"layers": [{"interface": "diffuse", "albedo": 1, "albedo": 1}]}}}"#;
+    let e = material_from_json(lib.as_bytes(), Some("a")).unwrap_err();
+    assert_eq!(e.layer, 0, "{e}");
+    assert_eq!((e.line, e.column), pos(lib, "\"albedo\": 1}"), "{e}");
+    let e = material_names(lib.as_bytes()).unwrap_err();
+    assert!(e.message.contains("duplicate key \"albedo\""), "{e}");
+    let e = material_names(br#"{"materials": {"a": {}, "a": {}}}"#).unwrap_err();
+    assert_eq!(e.field, None, "{e}");
+    assert!(e.message.contains("duplicate key \"a\""), "{e}");
+    // Equal keys in different objects are fine.
+    load_ok(
+        r#"{"layers": [{"interface": "diffuse", "albedo": {"texture": 1}, "normal_map": {"texture": 2}}]}"#,
+    );
+}
+
+/// Errors name the keys the file has, not the C fields behind them.
+#[test]
+fn errors_name_the_keys_of_the_file() {
+    let cases: &[(&str, &str, &[&str])] = &[
+        // (text, field, words the message must not contain)
+        (r#"{"layers": []}"#, "layers", &["num_layers"]),
+        (
+            r#"{"layers": [{"interface": "dielectric", "ior": 1.5, "alpha": [0.1, 7]}]}"#,
+            "alpha",
+            &["alpha_u", "alpha_v"],
+        ),
+        (
+            r#"{"layers": [{"interface": "dielectric", "ior": 1.5, "alpha": "rough"}]}"#,
+            "alpha",
+            &["alpha_u", "alpha_v"],
+        ),
+        (
+            r#"{"layers": [{"interface": "dielectric", "ior": 1.5, "alpha": [0.1, "x"]}]}"#,
+            "alpha",
+            &["alpha_u", "alpha_v"],
+        ),
+        (
+            r#"{"layers": [{"interface": "null"}], "two_sided": 1}"#,
+            "two_sided",
+            &["flags"],
+        ),
+        (
+            r#"{"layers": [{"interface": "glass"}]}"#,
+            "interface",
+            &["'kind'"],
+        ),
+        (
+            r#"{"layers": [{"interface": "null"}, {"medium": {"thickness": 1, "sigma_t": 1, "albedo": 1}}]}"#,
+            "medium",
+            &["'kind'"],
+        ),
+    ];
+    for &(text, field, banned) in cases {
+        let e = load_err(text);
+        assert_eq!(e.field, Some(field), "{e}");
+        let shown = e.to_string();
+        for b in banned {
+            assert!(!shown.contains(b), "{shown}");
+        }
+    }
+}
+
 #[test]
 fn wrong_types_name_layer_and_field() {
     let cases: &[(&str, i32, Option<&str>, &str)] = &[
@@ -336,7 +461,12 @@ fn wrong_types_name_layer_and_field() {
             "0}",
         ),
         (r#"{"layers": [3]}"#, 0, None, "3]"),
-        (r#"{"layers": [{"interface": 1}]}"#, 0, Some("kind"), "1}"),
+        (
+            r#"{"layers": [{"interface": 1}]}"#,
+            0,
+            Some("interface"),
+            "1}",
+        ),
         (
             r#"{"layers": [{"interface": "dielectric", "ior": [1.5, 1.5, 1.5], "alpha": 0.1}]}"#,
             0,
@@ -358,7 +488,7 @@ fn wrong_types_name_layer_and_field() {
         (
             r#"{"layers": [{"interface": "dielectric", "ior": 1.5, "alpha": [0.1, true]}]}"#,
             0,
-            Some("alpha_v"),
+            Some("alpha"),
             "true",
         ),
         (
@@ -492,14 +622,14 @@ fn out_of_range_values_name_layer_and_field() {
             "{\"layers\": [\n  {\"interface\": \"dielectric\", \"ior\": 1.5, \"alpha\": [0.1, 2.0]}\n]}",
             LayeredStatus::InvalidValue,
             0,
-            "alpha_v",
+            "alpha",
             "2.0",
         ),
         (
             "{\"layers\": [\n  {\"interface\": \"dielectric\", \"ior\": 1.5, \"alpha\": -0.5}\n]}",
             LayeredStatus::InvalidValue,
             0,
-            "alpha_u",
+            "alpha",
             "-0.5",
         ),
         (
@@ -557,14 +687,14 @@ fn out_of_range_values_name_layer_and_field() {
             "{\"layers\": [\n  {\"interface\": \"dielectric\", \"ior\": 1.5, \"alpha\": 0.1},\n  {\"medium\": {\"thickness\": 1, \"sigma_t\": 1, \"albedo\": 1}}\n]}",
             LayeredStatus::InvalidLayout,
             1,
-            "kind",
+            "medium",
             "{\"medium\"",
         ),
         (
             "{\"layers\": []}",
             LayeredStatus::NoLayers,
             -1,
-            "num_layers",
+            "layers",
             "[]",
         ),
         (
@@ -608,7 +738,7 @@ fn estimators() {
 fn unknown_interface_kind() {
     let text = r#"{"layers": [{"interface": "dielectirc", "ior": 1.5, "alpha": 0.1}]}"#;
     let e = load_err(text);
-    assert_err(&e, LayeredStatus::InvalidKind, 0, Some("kind"));
+    assert_err(&e, LayeredStatus::InvalidKind, 0, Some("interface"));
     assert!(e.message.contains("did you mean \"dielectric\""), "{e}");
     assert_eq!((e.line, e.column), pos(text, "\"dielectirc\""));
 }
@@ -638,7 +768,7 @@ const LIBRARY: &str = r#"{
     "gold": {"layers": [{"interface": "conductor", "eta": [0.143, 0.374, 1.442], "k": [3.983, 2.385, 1.603], "alpha": 0.1}]},
     "plastic": {"layers": [
       {"interface": "dielectric", "ior": 1.5, "alpha": 0.1},
-      {"interface": "diffuse", "albedo": {"texture": 0}}
+      {"interface": "diffuse", "albedo": {"texture": 1}}
     ]},
     "broken": {"layers": [
       {"interface": "dielectric", "ior": 1.5, "alpha": 0.1},
@@ -657,7 +787,7 @@ fn named_materials() {
     assert_eq!(gold.layers[0].kind, LayeredLayerKind::Conductor as u32);
     assert_eq!(gold.layers[0].eta, LayeredParam::rgb([0.143, 0.374, 1.442]));
     let plastic = material_from_json(LIBRARY.as_bytes(), Some("plastic")).unwrap();
-    assert_eq!(plastic.layers[1].albedo.texture, 0);
+    assert_eq!(plastic.layers[1].albedo.texture, 1);
 
     // Errors inside a named material point into it.
     let e = material_from_json(LIBRARY.as_bytes(), Some("broken")).unwrap_err();

@@ -34,9 +34,9 @@ int main(void) {
 
     /* 2. Layers are listed top first. Layer 0: a rough dielectric interface, i.e. a clear coat.
      *    `ior` is the IOR of what lies *below* the interface. Every parameter is a LayeredParam:
-     *    a constant `value` (RGB, scalars use value[0]) or a texture id resolved by a callback;
-     *    LAYERED_NO_TEXTURE means "use the constant". layered_material_init() already set every
-     *    `texture` field to LAYERED_NO_TEXTURE, so here we only write values. */
+     *    a constant `value` (RGB, scalars use value[0]) or a texture id (from 1) resolved by a
+     *    callback; `texture` 0 (LAYERED_NO_TEXTURE) means "use the constant", so a literal
+     *    `(LayeredParam){{0.8f, 0.3f, 0.1f}}` is a constant. Here we only write values. */
     mat.num_layers = 2;
     LayeredLayer *coat = &mat.layers[0];
     coat->kind = LAYERED_LAYER_KIND_DIELECTRIC;

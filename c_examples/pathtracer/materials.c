@@ -2,8 +2,9 @@
  *
  * - The JSON material file maps MTL material names to layered stacks. The stacks are parsed by
  *   liblayered (`layered_material_from_json`); its top-level "textures" array (image paths
- *   relative to the JSON file; `{"texture": N}` in a stack names entry N) is read here, since the
- *   library leaves textures to the host.
+ *   relative to the JSON file; `{"texture": N}` in a stack names entry N counting from 1, as
+ *   library texture ids start at 1) is read here, since the library leaves textures to the host.
+ *   Scene texture i (0-based) is library texture id i + 1 everywhere.
  * - Materials the JSON does not list fall back to their MTL `Kd` (or `map_Kd`) as a one-layer
  *   diffuse stack, with `norm`/`map_Bump` as its normal map. Names in the JSON that the MTL does
  *   not define are an error.
@@ -104,7 +105,7 @@ static int js_skip(Json *j) {
 }
 
 /* Appends the entries of the top-level "textures" array to the scene's textures (so JSON
- * texture N is scene texture N). Returns the count, or -1 with `err`. */
+ * texture N is scene texture N - 1). Returns the count, or -1 with `err`. */
 static int json_textures(Scene *s, const char *text, size_t len, const char *json_path,
                          char *err, size_t errlen) {
     Json j = {text, text + len, 0, 1};
@@ -195,8 +196,8 @@ static void fallback_material(Material *m) {
     LayeredLayer *l = &m->layered.layers[0];
     l->kind = LAYERED_LAYER_KIND_DIFFUSE;
     set_const(&l->albedo, m->kd.x, m->kd.y, m->kd.z);
-    if (m->map_kd >= 0) l->albedo.texture = m->map_kd;
-    l->normal_map = m->map_norm >= 0 ? m->map_norm : LAYERED_NO_TEXTURE;
+    if (m->map_kd >= 0) l->albedo.texture = m->map_kd + 1;
+    l->normal_map = m->map_norm >= 0 ? m->map_norm + 1 : LAYERED_NO_TEXTURE;
 }
 
 /* Records how a texture is used; a texture used both as a normal map and as a colour is an
@@ -204,13 +205,14 @@ static void fallback_material(Material *m) {
 static int use_texture(Scene *s, int id, int kind, const char *mat, int layer, const char *field,
                        char *err, size_t errlen) {
     if (id == LAYERED_NO_TEXTURE) return 0;
-    if (id < 0 || (size_t)id >= s->ntex) {
+    if (id < 1 || (size_t)id > s->ntex) {
         snprintf(err, errlen,
-                 "material '%s' layer %d %s names texture %d, but there are %zu textures", mat,
-                 layer, field, id, s->ntex);
+                 "material '%s' layer %d %s names texture %d, but there are %zu textures "
+                 "(ids start at 1)",
+                 mat, layer, field, id, s->ntex);
         return -1;
     }
-    Texture *t = &s->tex[id];
+    Texture *t = &s->tex[id - 1];
     if (t->kind != TEX_UNUSED && t->kind != kind &&
         (t->kind == TEX_NORMAL || kind == TEX_NORMAL)) {
         snprintf(err, errlen, "texture %d (%s) is used both as a normal map and as a colour", id,
@@ -418,11 +420,11 @@ void texture_callback(void *user, const LayeredTextureQuery *q, float *out) {
     const Scene *s = user;
     out[0] = out[1] = out[2] = 0.0f;
     out[3] = 1.0f;
-    if (q->texture < 0 || (size_t)q->texture >= s->ntex || !s->tex[q->texture].texels) {
+    if (q->texture < 1 || (size_t)q->texture > s->ntex || !s->tex[q->texture - 1].texels) {
         out[2] = 1.0f; /* cannot happen: ids are checked at load time */
         return;
     }
-    const Texture *t = &s->tex[q->texture];
+    const Texture *t = &s->tex[q->texture - 1];
     float u = q->uv[0], v = q->uv[1];
     if (!isfinite(u)) u = 0.0f;
     if (!isfinite(v)) v = 0.0f;

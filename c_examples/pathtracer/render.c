@@ -197,7 +197,7 @@ static vec3 lambert_albedo(const Job *j, const Hit *h, const LayeredShadingPoint
     if (m->map_kd < 0) return m->kd;
     LayeredTextureQuery q;
     memset(&q, 0, sizeof q);
-    q.texture = m->map_kd;
+    q.texture = m->map_kd + 1; /* library texture ids start at 1 */
     q.uv[0] = sp->uv[0];
     q.uv[1] = sp->uv[1];
     float out[4];

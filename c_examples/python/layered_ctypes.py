@@ -14,7 +14,8 @@ import os
 import sys
 
 MAX_LAYERS = 64
-NO_TEXTURE = -1
+NO_TEXTURE = 0  # texture ids start at 1
+ABI_VERSION = 2  # the LAYERED_ABI_VERSION these mirrored structs follow
 DIELECTRIC, CONDUCTOR, DIFFUSE, MEDIUM = 1, 2, 3, 4
 STATUS_OK = 0
 
@@ -61,6 +62,7 @@ def load():
     lib = C.CDLL(path)
     f3 = C.POINTER(C.c_float)
     lib.layered_version.restype = C.c_uint32
+    lib.layered_abi_version.restype = C.c_uint32
     lib.layered_status_str.argtypes = [C.c_uint32]
     lib.layered_status_str.restype = C.c_char_p
     lib.layered_material_init.argtypes = [C.POINTER(Material)]
@@ -89,6 +91,9 @@ def main():
     lib = load()
     v = lib.layered_version()
     print("liblayered %d.%d.%d via ctypes" % (v >> 16, (v >> 8) & 0xFF, v & 0xFF))
+    if lib.layered_abi_version() != ABI_VERSION:
+        sys.exit("ABI mismatch: library %d, these bindings %d"
+                 % (lib.layered_abi_version(), ABI_VERSION))
     failures = []
 
     m = Material()

@@ -137,7 +137,8 @@ pub unsafe extern "C" fn texture_cb(
 ) {
     let t = &*(user as *const Texels);
     let q = &*q;
-    let i = (q.texture as i64 + q.layer as i64).rem_euclid(16) as usize;
+    // Ids start at 1 (0 is LAYERED_NO_TEXTURE).
+    let i = (q.texture as i64 - 1 + q.layer as i64).rem_euclid(16) as usize;
     std::ptr::copy_nonoverlapping(t.values[i].as_ptr(), out, 4);
 }
 
@@ -583,7 +584,7 @@ fn param(r: &mut Bytes, textures: bool, v: [f32; 3]) -> LayeredParam {
     if textures && r.u8() < 24 {
         LayeredParam {
             value: v,
-            texture: (r.u8() % 16) as i32,
+            texture: 1 + (r.u8() % 16) as i32,
         }
     } else {
         LayeredParam::rgb(v)
@@ -723,7 +724,7 @@ pub fn stack_from_bytes(r: &mut Bytes, texels: &mut Texels) -> LayeredMaterial {
             _ => {}
         }
         if textures && (1..=3).contains(&kind) && r.u8() < 96 {
-            l.normal_map = (r.u8() % 16) as i32;
+            l.normal_map = 1 + (r.u8() % 16) as i32;
         }
         m.push(l);
     }

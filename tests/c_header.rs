@@ -236,6 +236,12 @@ fn close(c: f32, r: f32) -> bool {
 fn check_smoke(lines: &HashMap<String, Vec<Vec<String>>>) {
     assert_eq!(one(lines, "failures"), ["0"]);
     assert_eq!(num::<u32>(&one(lines, "version")[0]), layered_version());
+    let abi = [
+        LAYERED_ABI_VERSION.to_string(),
+        LAYERED_ABI_VERSION.to_string(),
+    ];
+    assert_eq!(one(lines, "abi_version"), abi);
+    assert_eq!(layered_abi_version(), LAYERED_ABI_VERSION);
     assert_eq!(one(lines, "status_str_ok"), ["ok"]);
     assert_eq!(one(lines, "status_str_unknown"), ["1"]);
 
@@ -377,6 +383,21 @@ fn check_smoke(lines: &HashMap<String, Vec<Vec<String>>>) {
             assert_eq!(flags, LAYERED_SAMPLE_REFLECTION, "an opaque stack reflects");
             assert!(v[2] > 0.0 && v[6] > 0.0, "sample {v:?}");
         }
+
+        // sample_ex: the same as Rust's with the same numbers.
+        let sx = &many(lines, "sample_ex")[seed as usize];
+        assert_eq!(num::<u64>(&sx[0]), seed);
+        let u = [0.0625 * seed as f32, 0.5, 0.75];
+        let mut rs = LayeredSample::default();
+        let st = unsafe { layered_sample_ex(&m, &p, WI.as_ptr(), seed, u.as_ptr(), &mut rs) };
+        assert_eq!(st, LayeredStatus::Ok);
+        assert_eq!(num::<u32>(&sx[8]), rs.flags, "seed {seed}: sample_ex flags");
+        let r = [rs.wo, rs.weight, [rs.pdf; 3]].concat();
+        let c = floats(&sx[1..8]);
+        assert!(
+            c.iter().zip(&r).all(|(&c, &r)| close(c, r)),
+            "seed {seed}: C sample_ex {c:?}, Rust {r:?}"
+        );
 
         let pd = &pdfs[seed as usize];
         assert_eq!(num::<u64>(&pd[0]), seed);

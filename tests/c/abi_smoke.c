@@ -64,6 +64,7 @@ int main(void) {
     point.uv[1] = 0.5f;
 
     printf("version %u\n", (unsigned)layered_version());
+    printf("abi_version %u %u\n", (unsigned)layered_abi_version(), (unsigned)LAYERED_ABI_VERSION);
     printf("status_str_ok %s\n", layered_status_str(LAYERED_STATUS_OK));
     printf("status_str_unknown %d\n", layered_status_str(9999) != NULL);
 
@@ -125,6 +126,16 @@ int main(void) {
         printf("sample %u %.9g %.9g %.9g %.9g %.9g %.9g %.9g %u\n", (unsigned)seed, s.wo[0],
                s.wo[1], s.wo[2], s.weight[0], s.weight[1], s.weight[2], s.pdf,
                (unsigned)s.flags);
+        {
+            /* The same walk with the caller's first three numbers. */
+            const float u[3] = {0.0625f * (float)seed, 0.5f, 0.75f};
+            memset(&s, 0, sizeof s);
+            status = (unsigned)layered_sample_ex(&m, &point, wi, seed, u, &s);
+            expect(status == LAYERED_STATUS_OK, "sample_ex");
+            printf("sample_ex %u %.9g %.9g %.9g %.9g %.9g %.9g %.9g %u\n", (unsigned)seed,
+                   s.wo[0], s.wo[1], s.wo[2], s.weight[0], s.weight[1], s.weight[2], s.pdf,
+                   (unsigned)s.flags);
+        }
         status = (unsigned)layered_pdf(&m, &point, wi, wo, seed, &pdf);
         expect(status == LAYERED_STATUS_OK, "pdf");
         printf("pdf %u %.9g\n", (unsigned)seed, pdf);

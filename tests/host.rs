@@ -633,14 +633,15 @@ fn malformed_cases() -> Vec<Case> {
             "cannot load",
         ),
     ];
-    let json_cases: [(&str, &str, &str); 8] = [
+    let json_cases: [(&str, &str, &str); 9] = [
         ("json unknown material", r#"{"materials": {"m": {"layers": [{"interface": "diffuse", "albedo": 0.5}]}, "ghost": {"layers": [{"interface": "diffuse", "albedo": 0.5}]}}}"#, "unknown material name 'ghost'"),
         ("json truncated", r#"{"materials": {"m": {"layers": [{"interface": "diffuse", "#, "s.json:1:"),
         ("json nan", "{\"materials\": {\"m\": {\"layers\": [\n{\"interface\": \"diffuse\", \"albedo\": NaN}]}}}", "s.json:2:"),
         ("json out of range", r#"{"materials": {"m": {"layers": [{"interface": "dielectric", "ior": 1e999, "alpha": 0.1}, {"interface": "diffuse", "albedo": 0.5}]}}}"#, "s.json:"),
         ("json negative", r#"{"materials": {"m": {"layers": [{"interface": "diffuse", "albedo": -1}]}}}"#, "albedo"),
         ("json texture index", r#"{"textures": [], "materials": {"m": {"layers": [{"interface": "diffuse", "albedo": {"texture": 7}}]}}}"#, "texture 7"),
-        ("json missing texture", r#"{"textures": ["gone.png"], "materials": {"m": {"layers": [{"interface": "diffuse", "albedo": {"texture": 0}}]}}}"#, "gone.png"),
+        ("json missing texture", r#"{"textures": ["gone.png"], "materials": {"m": {"layers": [{"interface": "diffuse", "albedo": {"texture": 1}}]}}}"#, "gone.png"),
+        ("json duplicate key", r#"{"materials": {"m": {"layers": [{"interface": "diffuse", "albedo": 0.5, "albedo": 0.5}]}}}"#, "duplicate key \"albedo\""),
         ("json not json", "this is not json", "s.json:1:"),
     ];
     for (name, json, expect) in json_cases {
@@ -749,6 +750,170 @@ fn sanitizers_small_render() {
     );
     let (_, _, rgb) = read_pfm(&pfm);
     assert!(rgb.iter().all(|v| v.is_finite()));
+}
+
+/// A small triangle scene lit by an emitter (or, with `lit == false`, by nothing).
+fn write_tiny(dir: &Path, lit: bool) -> PathBuf {
+    let mtl = if lit {
+        "newmtl m\nKd 0.5 0.5 0.5\nnewmtl lamp\nKd 0 0 0\nKe 4 4 4\n"
+    } else {
+        "newmtl m\nKd 0.5 0.5 0.5\n"
+    };
+    let mut obj = String::from(GOOD_OBJ);
+    if lit {
+        obj += "v 0 0 1\nv 1 0 1\nv 0 1 1\nusemtl lamp\nf 4 5 6\n";
+    }
+    std::fs::write(dir.join("s.mtl"), mtl).unwrap();
+    std::fs::write(dir.join("s.obj"), obj).unwrap();
+    dir.join("s.obj")
+}
+
+/// `rendered WxH, N spp, T thread(s), in S s (...)`: (N, S) from the host's report.
+fn reported(stdout: &str) -> (u64, f64) {
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("rendered "))
+        .unwrap_or_else(|| panic!("no report in {stdout}"));
+    let spp = line.split(", ").nth(1).and_then(|x| x.strip_suffix(" spp"));
+    let secs = line
+        .split(" in ")
+        .nth(1)
+        .and_then(|x| x.split(" s ").next());
+    match (spp.map(str::parse), secs.map(str::parse)) {
+        (Some(Ok(n)), Some(Ok(t))) => (n, t),
+        _ => panic!("cannot read the report: {line}"),
+    }
+}
+
+fn render_tiny(dir: &Path, extra: &[&str]) -> Output {
+    let obj = dir.join("s.obj");
+    let stem = dir.join("out");
+    let mut args = vec![
+        "--quiet",
+        "--width",
+        "4",
+        "--height",
+        "4",
+        "--out",
+        stem.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    args.push(obj.to_str().unwrap());
+    let out = run(host(), &args);
+    assert_eq!(out.status.code(), Some(0), "{}", describe("render", &out));
+    out
+}
+
+/// The reported time is the render's own: a render of a few microseconds reports well under the
+/// 0.1 s a polling loop would round it up to, and never more than the process took.
+#[test]
+fn short_render_reports_its_own_time() {
+    let dir = scratch("short-time");
+    write_tiny(&dir, true);
+    let t0 = std::time::Instant::now();
+    let out = render_tiny(&dir, &["--spp", "1", "--threads", "1"]);
+    let wall = t0.elapsed().as_secs_f64();
+    let (spp, secs) = reported(&text(&out.stdout));
+    assert_eq!(spp, 1);
+    assert!(
+        secs < 0.05 && secs <= wall,
+        "reported {secs} s (process {wall:.3} s)"
+    );
+    // The same in equal-time mode: a 0.3 s budget is used up, not overrun by a polling tick.
+    let out = render_tiny(&dir, &["--time", "0.3"]);
+    let (_, secs) = reported(&text(&out.stdout));
+    assert!((0.25..0.6).contains(&secs), "--time 0.3 took {secs} s");
+}
+
+/// With --time, --spp is the maximum: a budget far beyond what N samples take stops at N
+/// (also when the budget holds more than INT_MAX samples of this tiny image), and a short
+/// budget stops below N.
+#[test]
+fn spp_is_the_maximum_with_time() {
+    let dir = scratch("spp-max");
+    write_tiny(&dir, true);
+    for budget in ["30", "1e9"] {
+        let t0 = std::time::Instant::now();
+        let out = render_tiny(&dir, &["--time", budget, "--spp", "5"]);
+        let (spp, _) = reported(&text(&out.stdout));
+        assert_eq!(spp, 5, "--time {budget} --spp 5");
+        assert!(t0.elapsed().as_secs_f64() < 20.0, "--time {budget} ran on");
+    }
+    let out = render_tiny(&dir, &["--time", "0.2", "--spp", "16000000"]);
+    let (spp, secs) = reported(&text(&out.stdout));
+    assert!(
+        spp < 16_000_000 && spp > 1 && secs >= 0.15,
+        "{spp} spp in {secs} s"
+    );
+}
+
+/// A scene with nothing that emits renders (black) with a warning; with an emitter or --env,
+/// no warning. The thread count is reported with its grammatical number.
+#[test]
+fn no_emitter_warns_and_thread_grammar() {
+    let dir = scratch("no-emitter");
+    write_tiny(&dir, false);
+    let out = render_tiny(&dir, &["--spp", "1", "--threads", "1"]);
+    let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
+    assert!(
+        stderr.contains("pathtracer: warning: the scene has no emitter"),
+        "{stderr}"
+    );
+    assert!(stdout.contains(" 1 thread, "), "{stdout}");
+    let out = render_tiny(&dir, &["--spp", "1", "--threads", "2", "--env", "1"]);
+    assert!(
+        !text(&out.stderr).contains("no emitter"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert!(
+        text(&out.stdout).contains(" 2 threads, "),
+        "{}",
+        text(&out.stdout)
+    );
+    write_tiny(&dir, true);
+    let out = render_tiny(&dir, &["--spp", "1"]);
+    assert!(
+        !text(&out.stderr).contains("no emitter"),
+        "{}",
+        text(&out.stderr)
+    );
+}
+
+/// A JSON error says where it is once, as file:line:column, followed by the layer and field.
+#[test]
+fn json_errors_give_their_location_once() {
+    let dir = scratch("json-location");
+    let obj = write_tiny(&dir, true);
+    let json = dir.join("s.json");
+    for (text_, needle) in [
+        (
+            "{\"materials\": {\"m\": {\"layers\": [\n  {\"interface\": \"diffuse\", \"albedo\": -1}]}}}",
+            ":2:38: material 'm': layer 0: field 'albedo': ",
+        ),
+        (
+            "{\"materials\": {\"m\": {\"layers\": [\n  {\"interface\": \"diffuse\", \"albedo\": 1, \"albedo\": 1}]}}}",
+            ":2:41: layer 0: field 'albedo': duplicate key",
+        ),
+        ("{\"materials\": {\n\"m\": ", ":2:5: EOF"),
+    ] {
+        std::fs::write(&json, text_).unwrap();
+        let out = run(
+            host(),
+            &["--quiet", obj.to_str().unwrap(), json.to_str().unwrap()],
+        );
+        let stderr = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{stderr}");
+        assert!(
+            stderr.contains(&format!("s.json{needle}")),
+            "expected s.json{needle} in {stderr}"
+        );
+        // Not again in the library's words ("line 2, column 38: ...").
+        let at: Vec<&str> = needle.split(':').skip(1).take(2).collect();
+        let again = format!("line {}, column {}", at[0], at[1]);
+        assert!(!stderr.contains(&again), "the location twice: {stderr}");
+        assert_eq!(stderr.matches("layer 0").count(), usize::from(needle.contains("layer")), "{stderr}");
+    }
 }
 
 #[test]

@@ -208,6 +208,9 @@ int main(int argc, char **argv) {
             return die("%s", err);
         }
     }
+    if (scene.nlights == 0 && !scene.has_env)
+        fprintf(stderr, "pathtracer: warning: the scene has no emitter (no MTL material with Ke > 0 "
+                        "on a triangle of non-zero area, and no --env): the image will be black\n");
     vec3 lo = v3(INFINITY, INFINITY, INFINITY), hi = vscale(lo, -1.0f);
     for (size_t i = 0; i < scene.npos; i++) {
         vec3 p = load3(&scene.pos[3 * i]);
@@ -257,9 +260,9 @@ int main(int argc, char **argv) {
         rc = 1;
     }
     if (rc == 0) {
-        printf("rendered %dx%d, %d spp, %d threads, in %.2f s (%.3f Mpaths/s): %s %s\n", o.width,
-               o.height, r.spp, o.threads, r.seconds, r.seconds > 0 ? r.paths / r.seconds * 1e-6 : 0.0,
-               png, pfm);
+        printf("rendered %dx%d, %d spp, %d thread%s, in %.3f s (%.3f Mpaths/s): %s %s\n", o.width,
+               o.height, r.spp, o.threads, o.threads == 1 ? "" : "s", r.seconds,
+               r.seconds > 0 ? r.paths / r.seconds * 1e-6 : 0.0, png, pfm);
     }
     if (rc == 0 && reference) {
         int rw, rh;

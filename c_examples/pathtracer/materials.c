@@ -20,6 +20,23 @@
 
 #include "pt.h"
 
+/* A library error as `file:line:column: [material 'name': ]message (status)`. The library's
+ * message is self-contained (it starts with "line L, column C: " and names the layer and field),
+ * so its location prefix is dropped here rather than printed twice. */
+static void json_error(char *err, size_t errlen, const char *json_path, const char *material,
+                       LayeredStatus st, const LayeredError *e) {
+    char where[160] = "", prefix[64];
+    if (material) snprintf(where, sizeof where, "material '%s': ", material);
+    const char *msg = e->message[0] ? e->message : layered_status_str(st);
+    snprintf(prefix, sizeof prefix, "line %u, column %u: ", e->line, e->column);
+    if (strncmp(msg, prefix, strlen(prefix)) == 0) msg += strlen(prefix);
+    if (e->line > 0)
+        snprintf(err, errlen, "%s:%u:%u: %s%s (%s)", json_path, e->line, e->column, where, msg,
+                 layered_status_str(st));
+    else
+        snprintf(err, errlen, "%s: %s%s (%s)", json_path, where, msg, layered_status_str(st));
+}
+
 /* ---- a minimal JSON reader, only to pull the top-level "textures" array of strings ---------- */
 
 typedef struct {
@@ -283,9 +300,7 @@ int scene_load_materials(Scene *s, const char *json_path, int lambert_only, char
                     continue;
                 }
                 if (st != LAYERED_STATUS_OK) {
-                    snprintf(err, errlen, "%s:%u:%u: %s (%s)", json_path, e.line, e.column,
-                             e.message[0] ? e.message : "cannot list materials",
-                             layered_status_str(st));
+                    json_error(err, errlen, json_path, NULL, st, &e);
                     rc = -1;
                 }
                 break;
@@ -342,14 +357,7 @@ int scene_load_materials(Scene *s, const char *json_path, int lambert_only, char
             memset(&e, 0, sizeof e);
             LayeredStatus st = layered_material_from_json(text, len, m->name, &m->layered, &e);
             if (st != LAYERED_STATUS_OK) {
-                char where[160] = "";
-                if (e.layer >= 0) snprintf(where, sizeof where, " layer %d", (int)e.layer);
-                if (e.field) {
-                    size_t used = strlen(where);
-                    snprintf(where + used, sizeof where - used, " field '%s'", e.field);
-                }
-                snprintf(err, errlen, "%s:%u:%u: material '%s'%s: %s (%s)", json_path, e.line,
-                         e.column, m->name, where, e.message, layered_status_str(st));
+                json_error(err, errlen, json_path, m->name, st, &e);
                 rc = -1;
                 break;
             }

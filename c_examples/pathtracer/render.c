@@ -41,6 +41,10 @@ typedef struct {
     vec3 cam_fwd, cam_right, cam_up;
     float tan_half;
     atomic_int next_row, rows_done;
+    /* The last row of a pass signals `done` (under `mu`): the main thread waits for it with a
+     * timeout for the progress bar, not by polling, so a short render ends when it is done. */
+    pthread_mutex_t mu;
+    pthread_cond_t done;
     atomic_uint_fast64_t lib_errors, nonfinite, paths;
     atomic_int first_err;
     uint32_t first_status;
@@ -418,7 +422,11 @@ static void *worker(void *arg) {
             }
         }
         atomic_fetch_add(&j->paths, (uint64_t)o->width * (uint64_t)(j->s1 - j->s0));
-        atomic_fetch_add(&j->rows_done, 1);
+        if (atomic_fetch_add(&j->rows_done, 1) + 1 == o->height) {
+            pthread_mutex_lock(&j->mu);
+            pthread_cond_broadcast(&j->done);
+            pthread_mutex_unlock(&j->mu);
+        }
     }
     return NULL;
 }
@@ -499,6 +507,12 @@ int render(const Scene *s, const Options *o, RenderResult *r, char *err, size_t 
     j->cam_right = vnorm(vcross(fwd, up));
     j->cam_up = vcross(j->cam_right, fwd);
     j->tan_half = tanf(0.5f * o->fov_deg * PI_F / 180.0f);
+    pthread_condattr_t ca;
+    pthread_condattr_init(&ca);
+    pthread_condattr_setclock(&ca, CLOCK_MONOTONIC);
+    pthread_mutex_init(&j->mu, NULL);
+    pthread_cond_init(&j->done, &ca);
+    pthread_condattr_destroy(&ca);
 
     double t0 = now_s();
     int done = 0, pass_spp = o->time_budget > 0 ? 1 : o->spp;
@@ -518,23 +532,36 @@ int render(const Scene *s, const Options *o, RenderResult *r, char *err, size_t 
             rc = -1;
             break;
         }
+        pthread_mutex_lock(&j->mu);
         while (atomic_load(&j->rows_done) < o->height) {
-            struct timespec ts = {0, 100 * 1000 * 1000};
-            nanosleep(&ts, NULL);
+            struct timespec until;
+            clock_gettime(CLOCK_MONOTONIC, &until);
+            until.tv_nsec += 100 * 1000 * 1000;
+            if (until.tv_nsec >= 1000000000L) {
+                until.tv_sec++;
+                until.tv_nsec -= 1000000000L;
+            }
+            pthread_cond_timedwait(&j->done, &j->mu, &until);
+            if (atomic_load(&j->rows_done) >= o->height) break;
             double el = now_s() - t0;
             double frac = o->time_budget > 0
                               ? fmin(1.0, el / o->time_budget)
                               : (double)atomic_load(&j->rows_done) / o->height;
             progress(o, frac, el, (double)atomic_load(&j->paths), 0);
         }
+        pthread_mutex_unlock(&j->mu);
         for (int i = 0; i < started; i++) pthread_join(th[i], NULL);
         done = j->s1;
         if (o->time_budget <= 0) break;
-        double el = now_s() - t0, per_spp = el / done, left = o->time_budget - el;
-        int next = (int)(left / per_spp);
-        if (o->spp > 0 && next > o->spp - done) next = o->spp - done;
-        if (next < 1) break;
-        pass_spp = next < 2 * done ? next : 2 * done; /* keep passes short for the ETA */
+        /* Equal time: as many samples as fit in what is left, at most --spp in all (or 2^24),
+         * in passes at most twice as long as what is done (for the ETA). In double: a fast
+         * render with a long budget fits more than INT_MAX samples. */
+        double el = now_s() - t0, per_spp = fmax(el / done, 1e-12), left = o->time_budget - el;
+        double next = floor(left / per_spp);
+        next = fmin(next, (double)((o->spp > 0 ? o->spp : 1 << 24) - done));
+        next = fmin(next, 2.0 * done);
+        if (!(next >= 1)) break;
+        pass_spp = (int)next;
     }
     r->seconds = now_s() - t0;
     progress(o, 1.0, r->seconds, (double)atomic_load(&j->paths), 1);
@@ -552,6 +579,8 @@ int render(const Scene *s, const Options *o, RenderResult *r, char *err, size_t 
     r->first_call = j->first_call;
     r->nonfinite = atomic_load(&j->nonfinite);
     r->paths = atomic_load(&j->paths);
+    pthread_cond_destroy(&j->done);
+    pthread_mutex_destroy(&j->mu);
     free(th);
     free(accum);
     free(j);

@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # Installs the Debian packages the C host, the C examples and their tests need, when missing:
-# Embree 3, stb, a C/C++ toolchain, make and Python 3 (the ctypes example). Uses sudo when not root.
+# Embree 3, stb, a C/C++ toolchain, make, Python 3 (the ctypes example), and cmake, pkg-config and
+# binutils (scripts/install.sh and the tests that use the installed library). Uses sudo when not
+# root.
 set -euo pipefail
 missing=()
-for pkg in libembree-dev libstb-dev make gcc g++ python3; do
+for pkg in libembree-dev libstb-dev make gcc g++ python3 cmake pkg-config binutils; do
     if ! dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed"; then
         missing+=("$pkg")
     fi

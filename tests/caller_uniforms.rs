@@ -103,6 +103,16 @@ fn bad_numbers_are_refused() {
             assert_eq!(out.weight, [-7.0; 3], "output written on error");
         }
     }
+    // NULL where a pointer is required.
+    let u = [0.5f32; 3];
+    let mut out = LayeredSample::default();
+    use std::ptr::{null, null_mut};
+    let calls = [
+        unsafe { layered_sample_ex(null(), null(), wi.as_ptr(), 3, u.as_ptr(), &mut out) },
+        unsafe { layered_sample_ex(&m, null(), null(), 3, u.as_ptr(), &mut out) },
+        unsafe { layered_sample_ex(&m, null(), wi.as_ptr(), 3, u.as_ptr(), null_mut()) },
+    ];
+    assert_eq!(calls, [LayeredStatus::NullPointer; 3]);
     // 0 and 1 are accepted (1 as the largest float below 1).
     for u in [[0.0; 3], [1.0; 3]] {
         let (st, out) = sample_ex(&m, wi, 3, Some(u));

@@ -1,6 +1,7 @@
-//! The hot calls (`layered_eval`, `layered_eval_ex`, `layered_sample`, `layered_pdf`) never
-//! allocate: a counting global allocator (wrapping `System`, counting per thread) sees zero
-//! allocations and frees during thousands of calls on every kind of stack, after a warm-up.
+//! The hot calls (`layered_eval`, `layered_eval_ex`, `layered_sample`, `layered_sample_ex`,
+//! `layered_pdf`) never allocate: a counting global allocator (wrapping `System`, counting per
+//! thread) sees zero allocations and frees during thousands of calls on every kind of stack,
+//! after a warm-up.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -149,6 +150,8 @@ fn calls(ms: &[LayeredMaterial], seeds: std::ops::Range<u64>, samples: u32) -> u
                     ) as u32;
                     let mut s = LayeredSample::default();
                     acc ^= layered_sample(m, &p, wi.as_ptr(), seed, &mut s) as u32;
+                    let u = [0.25, 0.5, (seed % 7) as f32 / 7.0];
+                    acc ^= layered_sample_ex(m, &p, wi.as_ptr(), seed, u.as_ptr(), &mut s) as u32;
                     let mut pd = 0.0;
                     acc ^= layered_pdf(m, &p, wi.as_ptr(), wo.as_ptr(), seed, &mut pd) as u32;
                     acc ^= f[0].to_bits() ^ s.weight[1].to_bits() ^ pd.to_bits();
@@ -178,7 +181,7 @@ fn hot_calls_do_not_allocate() {
         n,
         0,
         "{n} allocations during {} hot calls",
-        ms.len() * 256 * 3 * 4
+        ms.len() * 256 * 3 * 5
     );
     assert!(
         count() > 0 || cfg!(miri),

@@ -412,7 +412,7 @@ fn blocked_by_a_normal_map_like_the_unbiased_estimators() {
         LayeredLayer::diffuse([0.8; 3]),
     ]);
     m.texture_fn = Some(tilted);
-    m.layers[0].normal_map = 0;
+    m.layers[0].normal_map = 1;
     // wo = -x grazing lies below the micro-normal tilted towards +x.
     let (wi, wo) = ([0.0, 0.0, 1.0], [-0.95, 0.0, 0.3]);
     for e in [

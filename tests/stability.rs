@@ -121,7 +121,7 @@ fn sweep_points() -> Vec<Point> {
         let mut m = sweep_base(0.1, 1.0, 0.8, 2);
         m.texture_fn = Some(tilted_normal);
         m.texture_user = t as *const f32 as *mut std::ffi::c_void;
-        m.layers[0].normal_map = 0;
+        m.layers[0].normal_map = 1;
         add(format!("normal-map tilt {t}"), m, wi0, wo0);
     }
     v

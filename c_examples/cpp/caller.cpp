@@ -83,6 +83,9 @@ private:
 
 int main() {
     try {
+        if (layered_abi_version() != LAYERED_ABI_VERSION)
+            throw std::runtime_error("liblayered ABI " + std::to_string(layered_abi_version()) +
+                                     ", built for " + std::to_string(LAYERED_ABI_VERSION));
         std::printf("liblayered %u.%u.%u from C++\n", layered_version() >> 16,
                     (layered_version() >> 8) & 0xff, layered_version() & 0xff);
         Material gold_lacquer;

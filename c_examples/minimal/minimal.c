@@ -26,6 +26,13 @@ static int check(LayeredStatus st, const char *what) {
 }
 
 int main(void) {
+    /* 0. The header and the library must agree on the ABI (struct layouts, field meanings). */
+    if (layered_abi_version() != LAYERED_ABI_VERSION) {
+        fprintf(stderr, "liblayered ABI %u, built for %u\n", (unsigned)layered_abi_version(),
+                (unsigned)LAYERED_ABI_VERSION);
+        return 1;
+    }
+
     /* 1. The material descriptor is a plain struct. layered_material_init() fills the defaults
      *    (and `struct_size`, which lets the library detect a header/library mismatch): exterior
      *    IOR 1, the unidirectional estimator, no layers, no textures. */

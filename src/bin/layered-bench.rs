@@ -980,7 +980,7 @@ fn run_sweeps(cfg: &Config) -> Vec<SweepPoint> {
                 unsafe { *tilt_ptr = v as f32 };
                 m.texture_fn = Some(tilted_normal);
                 m.texture_user = tilt_ptr.cast();
-                m.layers[0].normal_map = 0;
+                m.layers[0].normal_map = 1;
                 (m, wi0, wo0)
             }),
         ),

@@ -273,12 +273,14 @@ enum Prev {
     Entry,
     /// Light sent down into the gap under the top (by the entry's refraction, a medium vertex
     /// or a reflection under the top), with the density of that direction: the first
-    /// direction of a path the three-way MIS covers.
-    DownFrom(f32),
+    /// direction of a path the three-way MIS covers; and, for a reflection under the top of
+    /// light the base sent up, the relative density `x` of the fourth strategy (see
+    /// `four_weights`), else 0.
+    DownFrom(f32, f32),
     /// A reflection on the exit side of an interface, with the density of its sampled
-    /// direction, and, when the light came straight from `DownFrom`, that density and the
-    /// density of the reflection sampled backwards (from the reflected direction).
-    ExitReflection(f32, Option<(f32, f32)>),
+    /// direction, and, when the light came straight from `DownFrom`, that density, the
+    /// density of the reflection sampled backwards (from the reflected direction) and `x`.
+    ExitReflection(f32, Option<(f32, f32, f32)>),
     Other,
 }
 
@@ -358,26 +360,75 @@ impl Reflected {
     }
 
     /// Weight of the backward-sampled strategy for a vertex sending light down along
-    /// `-up` with density `p_down`.
+    /// `-up` with density `p_down` (and fourth-strategy density `x`).
     #[inline]
-    fn weight(&self, p_down: f32) -> f32 {
-        three_weights(p_down, self.p_chain, self.p_fwd, self.p_rev)[2]
+    fn weight(&self, p_down: f32, x: f32) -> f32 {
+        four_weights(p_down, self.p_chain, self.p_fwd, self.p_rev, x)[2]
     }
 }
 
-/// Balance heuristic over the three strategies for a path wi -> (top) d1 -> (base) d2 -> (top)
-/// -> wo, from the directions' densities: `p1` of d1 by the entry refraction, `pc` of d2 by the
-/// chain, `pf` of d2 by the base given d1, `pr` of d1 by the base given d2. Returns the
-/// weights of (chain connection at the base, transmission connection at the top, the
-/// base sampled from the chain and connected to the entry).
+/// The reflected link reflected once more, backwards by the top seen from below: light the
+/// base sends up along `up2` reflects under the top into `-r.up` and then follows `r` to the
+/// exit. `a` is the value from the top's reflection to the exit over `p_rev` (the density of
+/// `-up2` sampled from `-r.up`), `p_down` the top's density of `-r.up` given `up2` times its
+/// crossing factor. Connecting a base vertex to it samples the path base -> top -> base ->
+/// exit from the exit side, where two narrow lobes in a row defeat the other strategies.
+#[derive(Clone, Copy)]
+struct Reflected2 {
+    up2: Vec3,
+    a: Rgb,
+    p_rev: f32,
+    p_down: f32,
+}
+
+impl Reflected2 {
+    fn new(stack: &Stack, r: &Reflected, depth1: f32, rng: &mut Sampler) -> Option<Reflected2> {
+        let top = &stack.interfaces[0];
+        let d = -r.up;
+        let s = top.sample(d, rng.next3())?;
+        if s.dir.z >= 0.0 || s.is_delta() {
+            return None;
+        }
+        let a = top.eval(s.dir, d) * stack.gap_transmittance(1, d) * r.a / s.pdf;
+        Some(Reflected2 {
+            up2: -s.dir,
+            a,
+            p_rev: s.pdf,
+            p_down: top.pdf(s.dir, d) * crossing(depth1, d),
+        })
+    }
+}
+
+/// `x` of a path whose light the base sent up along `-a` with density `p_base` (crossing the
+/// gap under the top by free flight) and that the top reflects from `a` into a direction
+/// from which it samples `a` backwards with density `p_top_rev`: the fourth strategy's
+/// density over the first three's common factor.
 #[inline]
-fn three_weights(p1: f32, pc: f32, pf: f32, pr: f32) -> [f32; 3] {
-    let (a, b, c) = (p1 * pc, p1 * pf, pc * pr);
-    let s = a + b + c;
-    if s > 0.0 && s.is_finite() {
-        [a / s, b / s, c / s]
+fn fourth(p_top_rev: f32, p_base: f32, a: Vec3, depth1: f32) -> f32 {
+    let q = p_base * crossing(depth1, a);
+    if q > 0.0 {
+        p_top_rev / q
     } else {
-        [0.0; 3]
+        0.0
+    }
+}
+
+/// Balance heuristic over the strategies for a path (source) -> d1 -> (base) d2 -> (top) -> wo,
+/// from the directions' densities: `p1` of d1 by the source, `pc` of d2 by the chain, `pf` of
+/// d2 by the base given d1, `pr` of d1 by the base given d2. Returns the weights of (chain
+/// connection at the base, transmission connection at the top, the base sampled from the
+/// chain and connected to the source, and — when the source is a reflection under the top of
+/// light the base sent up, `x > 0` — the top sampled backwards too and connected to that
+/// base vertex; `x` is that strategy's density over the common factor of the others).
+#[inline]
+fn four_weights(p1: f32, pc: f32, pf: f32, pr: f32, x: f32) -> [f32; 4] {
+    let (a, b, c) = (p1 * pc, p1 * pf, pc * pr);
+    let d = c * x;
+    let s = a + b + c + d;
+    if s > 0.0 && s.is_finite() {
+        [a / s, b / s, c / s, d / s]
+    } else {
+        [0.0; 4]
     }
 }
 
@@ -487,11 +538,12 @@ pub fn eval_path(
     } else {
         None
     };
+    let refl2 = refl.and_then(|r| Reflected2::new(stack, &r, depth1, rng));
     if let Some(r) = refl {
         // The entry's refraction connected to the reflected link.
         let top = &stack.interfaces[0];
         let d = -r.up;
-        let w = r.weight(top.pdf_transmission(wi, d) * crossing(depth1, d));
+        let w = r.weight(top.pdf_transmission(wi, d) * crossing(depth1, d), 0.0);
         f += top.eval(wi, d) * stack.gap_transmittance(1, d) * r.a * w;
     }
     let mut beta = Rgb::ONE;
@@ -528,12 +580,12 @@ pub fn eval_path(
                     let below = stack.gaps[1].tau - tau_above;
                     let t = attenuation(below / d.z.abs());
                     let depth = scattering_depth(stack, 1, Some((pos.slab as usize, pos.z)));
-                    f += beta * p * t * r.a * r.weight(p * crossing(depth, d));
+                    f += beta * p * t * r.a * r.weight(p * crossing(depth, d), 0.0);
                 }
                 let new_dir = sample_hg(dir, slab.g, rng.next2());
                 prev = if in_gap1 && new_dir.z < 0.0 {
                     let depth = scattering_depth(stack, 1, Some((pos.slab as usize, pos.z)));
-                    Prev::DownFrom(phase(-dir, new_dir, slab.g) * crossing(depth, new_dir))
+                    Prev::DownFrom(phase(-dir, new_dir, slab.g) * crossing(depth, new_dir), 0.0)
                 } else {
                     Prev::Other
                 };
@@ -554,9 +606,9 @@ pub fn eval_path(
                             // A chain link refracted by a smooth interface has no competitor.
                             if exit.k(eg) == 0 || l.pdf == f32::INFINITY {
                                 1.0
-                            } else if let (true, 1, Prev::DownFrom(p1)) = (tw, j, prev) {
+                            } else if let (true, 1, Prev::DownFrom(p1, x)) = (tw, j, prev) {
                                 let pf = it.pdf(a, l.u) * crossing(depth1, l.u);
-                                three_weights(p1, l.pdf, pf, it.pdf(l.u, a))[0]
+                                four_weights(p1, l.pdf, pf, it.pdf(l.u, a), x)[0]
                             } else {
                                 let depth = scattering_depth(stack, eg, None);
                                 balance(l.pdf, it.pdf(a, l.u) * crossing(depth, l.u))
@@ -565,15 +617,15 @@ pub fn eval_path(
                             match prev {
                                 Prev::Entry => 1.0,
                                 Prev::ExitReflection(p, _) if p == f32::INFINITY => 1.0,
-                                Prev::ExitReflection(p, Some((p1, pr))) if j == 0 => {
+                                Prev::ExitReflection(p, Some((p1, pr, x))) if j == 0 => {
                                     let pf = p * crossing(depth1, a);
-                                    three_weights(p1, it.pdf_transmission(l.u, a), pf, pr)[1]
+                                    four_weights(p1, it.pdf_transmission(l.u, a), pf, pr, x)[1]
                                 }
                                 Prev::ExitReflection(p, _) => {
                                     let depth = scattering_depth(stack, pos.gap, None);
                                     balance(p * crossing(depth, a), it.pdf_transmission(l.u, a))
                                 }
-                                Prev::DownFrom(_) | Prev::Other => 0.0,
+                                Prev::DownFrom(..) | Prev::Other => 0.0,
                             }
                         };
                         if w > 0.0 {
@@ -585,8 +637,26 @@ pub fn eval_path(
                 if let (0, false, Some(r)) = (j, above, refl) {
                     // A reflection under the top, down along the reflected link.
                     let d = -r.up;
-                    let w = r.weight(it.pdf(a, d) * crossing(depth1, d));
+                    let x = match prev {
+                        Prev::ExitReflection(p, _) => fourth(it.pdf(d, a), p, a, depth1),
+                        _ => 0.0,
+                    };
+                    let w = r.weight(it.pdf(a, d) * crossing(depth1, d), x);
                     f += beta * it.eval(a, d) * stack.gap_transmittance(1, d) * r.a * w;
+                }
+                if let (1, true, Some(r), Some(r2)) = (j, above, refl, refl2) {
+                    // A base vertex sending light up to the top and back along the twice
+                    // reflected link.
+                    let pb = it.pdf(a, r2.up2);
+                    let x = fourth(r2.p_rev, pb, -r2.up2, depth1);
+                    let w = four_weights(r2.p_down, r.p_chain, r.p_fwd, r.p_rev, x)[3];
+                    if w > 0.0 {
+                        f += beta
+                            * it.eval(a, r2.up2)
+                            * stack.gap_transmittance(1, r2.up2)
+                            * r2.a
+                            * w;
+                    }
                 }
                 let s = if outermost(stack, j, above) {
                     it.sample_transmission(a, rng.next2())
@@ -599,12 +669,16 @@ pub fn eval_path(
                 beta *= s.weight;
                 let reflected = (s.dir.z > 0.0) == (a.z > 0.0);
                 prev = match (tw, j, prev) {
-                    (true, 0, Prev::Entry) => Prev::DownFrom(s.pdf * crossing(depth1, s.dir)),
+                    (true, 0, Prev::Entry) => Prev::DownFrom(s.pdf * crossing(depth1, s.dir), 0.0),
                     (true, 0, _) if reflected && !above => {
-                        Prev::DownFrom(s.pdf * crossing(depth1, s.dir))
+                        let x = match prev {
+                            Prev::ExitReflection(p, _) => fourth(it.pdf(s.dir, a), p, a, depth1),
+                            _ => 0.0,
+                        };
+                        Prev::DownFrom(s.pdf * crossing(depth1, s.dir), x)
                     }
-                    (true, 1, Prev::DownFrom(p1)) if reflected => {
-                        Prev::ExitReflection(s.pdf, Some((p1, it.pdf(s.dir, a))))
+                    (true, 1, Prev::DownFrom(p1, x)) if reflected => {
+                        Prev::ExitReflection(s.pdf, Some((p1, it.pdf(s.dir, a), x)))
                     }
                     _ => next_prev(prev, reflected, from_exit_side, s.is_delta(), s.pdf),
                 };

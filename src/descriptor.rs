@@ -11,7 +11,7 @@ pub const LAYERED_MAX_LAYERS: usize = 64;
 pub const LAYERED_NO_TEXTURE: i32 = -1;
 
 /// Version of the descriptor layout, also encoded in `layered_version()`.
-pub const LAYERED_ABI_VERSION: u32 = 1;
+pub const LAYERED_ABI_VERSION: u32 = 2;
 
 /// Kind of one entry of the stack (`LayeredLayer::kind`).
 #[repr(u32)]
@@ -59,6 +59,10 @@ pub enum LayeredEstimator {
     Bidirectional = 1,
     /// A fast deterministic approximation (no Monte Carlo): see `estimator/approximate.rs`.
     Approximate = 2,
+    /// The stochastic random walk of pbrt-v4's LayeredBxDF (Physically Based Rendering, 4th
+    /// edition, section 14.3) with next-event estimation through the exit interface, its MIS
+    /// density corrected, generalised to any stack: see `estimator/random_walk.rs`. A baseline.
+    RandomWalk = 3,
 }
 
 impl LayeredEstimator {
@@ -67,6 +71,7 @@ impl LayeredEstimator {
             0 => Some(Self::Unidirectional),
             1 => Some(Self::Bidirectional),
             2 => Some(Self::Approximate),
+            3 => Some(Self::RandomWalk),
             _ => None,
         }
     }

@@ -327,6 +327,66 @@ impl Interface {
         })
     }
 
+    /// Samples a reflected direction only: `weight = fc / pdf` where `pdf` is the density of
+    /// this forced-reflection sampler (a dielectric's weight carries F instead of choosing by
+    /// it; opaque interfaces only reflect, so for them this is `sample`).
+    pub fn sample_reflection(&self, a: Vec3, u: [f32; 2]) -> Option<Scatter> {
+        if self.is_opaque() {
+            return self.sample(a, [u[0], u[1], 0.0]);
+        }
+        let la = self.local(a);
+        if !same_side(a, la) {
+            return None;
+        }
+        let (eta_a, eta_b) = self.etas(la);
+        let (lb, weight, pdf) = if self.smooth {
+            let f = fresnel::dielectric(la.z.abs(), eta_b / eta_a);
+            (Vec3::new(-la.x, -la.y, la.z), f, f32::INFINITY)
+        } else {
+            let h = self.ggx.sample_visible(la, u);
+            let lb = reflect(la, h);
+            if lb.z * la.z <= 0.0 {
+                return None;
+            }
+            let f = fresnel::dielectric(la.dot(h).abs(), eta_b / eta_a);
+            let lam_a = self.ggx.lambda(la);
+            // The visible-normal density over the reflection Jacobian 4 |a.h|.
+            let pdf = self.ggx.d(h) / (4.0 * (1.0 + lam_a) * la.z.abs());
+            let g2_over_g1 = (1.0 + lam_a) / (1.0 + lam_a + self.ggx.lambda(lb));
+            (lb, f * g2_over_g1, pdf)
+        };
+        let b = self.world(lb);
+        if !same_side(b, lb) || !(pdf > 0.0) || weight == 0.0 {
+            return None;
+        }
+        Some(Scatter {
+            dir: b,
+            weight: Rgb::splat(weight),
+            pdf,
+        })
+    }
+
+    /// Density of `sample_reflection(a, .)` producing `b` (0 for smooth interfaces).
+    pub fn pdf_reflection(&self, a: Vec3, b: Vec3) -> f32 {
+        if self.is_opaque() || self.smooth {
+            return self.pdf(a, b);
+        }
+        match self.local_pair(a, b) {
+            Some((la, lb)) if la.z * lb.z > 0.0 => {
+                let mut h = (la + lb).normalize();
+                if h.z < 0.0 {
+                    h = -h;
+                }
+                let ah = la.dot(h);
+                if ah * la.z <= 0.0 || lb.dot(h) * lb.z <= 0.0 {
+                    return 0.0;
+                }
+                self.ggx.d_visible(la, h) / (4.0 * ah.abs())
+            }
+            _ => 0.0,
+        }
+    }
+
     /// The delta lobes (local `la`): reflection with probability F (`forced_t`: never, and the
     /// weight carries 1 - F instead).
     fn sample_smooth(&self, la: Vec3, u: f32, forced_t: bool) -> Option<Scatter> {

@@ -56,6 +56,7 @@ const ESTIMATORS: &[(&str, LayeredEstimator)] = &[
     ("unidirectional", LayeredEstimator::Unidirectional),
     ("bidirectional", LayeredEstimator::Bidirectional),
     ("approximate", LayeredEstimator::Approximate),
+    ("random_walk", LayeredEstimator::RandomWalk),
 ];
 
 /// Interface kinds accepted by `"interface"`.

@@ -7,6 +7,7 @@
 pub mod approximate;
 pub mod bidirectional;
 pub mod pdf;
+pub mod random_walk;
 pub mod unidirectional;
 
 use glam::{DVec3, Vec3};
@@ -44,10 +45,10 @@ pub fn eval(
     let (mut sum, mut sum2, mut caps) = (DVec3::ZERO, DVec3::ZERO, 0);
     for _ in 0..samples {
         let mut s = PathStats::default();
-        let f = if stack.estimator == LayeredEstimator::Bidirectional {
-            bidirectional::eval_path(stack, wi, wo, rng, &mut s)
-        } else {
-            unidirectional::eval_path(stack, wi, wo, rng, &mut s)
+        let f = match stack.estimator {
+            LayeredEstimator::Bidirectional => bidirectional::eval_path(stack, wi, wo, rng, &mut s),
+            LayeredEstimator::RandomWalk => random_walk::eval_path(stack, wi, wo, rng, &mut s),
+            _ => unidirectional::eval_path(stack, wi, wo, rng, &mut s),
         };
         let f = f.as_dvec3();
         sum += f;
@@ -80,7 +81,7 @@ pub fn sample(
     if stack.estimator == LayeredEstimator::Approximate {
         return approximate::sample(stack, wi, rng.next3());
     }
-    // Both Monte Carlo estimators sample by the same random walk (the paper, section 4.2).
+    // The Monte Carlo estimators sample by the same random walk (the paper, section 4.2).
     unidirectional::sample_path(stack, wi, rng, stats)
 }
 

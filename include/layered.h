@@ -13,7 +13,7 @@
 #define LAYERED_NO_TEXTURE -1
 
 // Version of the descriptor layout, also encoded in `layered_version()`.
-#define LAYERED_ABI_VERSION 1
+#define LAYERED_ABI_VERSION 2
 
 // `LayeredMaterial::flags`: an opaque stack looks the same from below as from above (thin
 // shells). Without it an opaque stack is black from below. Transmissive stacks ignore it.
@@ -125,6 +125,10 @@ enum LayeredEstimator
   LAYERED_ESTIMATOR_BIDIRECTIONAL = 1,
   // A fast deterministic approximation (no Monte Carlo): see `estimator/approximate.rs`.
   LAYERED_ESTIMATOR_APPROXIMATE = 2,
+  // The stochastic random walk of pbrt-v4's LayeredBxDF (Physically Based Rendering, 4th
+  // edition, section 14.3) with next-event estimation through the exit interface, its MIS
+  // density corrected, generalised to any stack: see `estimator/random_walk.rs`. A baseline.
+  LAYERED_ESTIMATOR_RANDOM_WALK = 3,
 };
 #ifndef __cplusplus
 #if __STDC_VERSION__ >= 202311L

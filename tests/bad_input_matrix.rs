@@ -659,7 +659,7 @@ fn enums_counts_sizes_and_flags() {
             "num_layers",
         ));
     }
-    for v in [3, 4, 1000, u32::MAX] {
+    for v in [4, 5, 1000, u32::MAX] {
         rows.push((
             format!("estimator {v}"),
             Box::new(move |m| m.estimator = v),

@@ -754,7 +754,7 @@ fn layer_count_limits() {
 
 #[test]
 fn enums_out_of_range() {
-    for bad in [3, 4, 0x100, u32::MAX] {
+    for bad in [4, 5, 0x100, u32::MAX] {
         let mut m = coated_diffuse();
         m.estimator = bad;
         assert_rejected(
@@ -1939,7 +1939,7 @@ fn every_status_code_is_reachable() {
     note(validate(&m).0);
     note(validate(&material(&[LayeredLayer::dielectric(1.5, 0.1), medium_a()])).0);
     let mut m = ok;
-    m.estimator = 3;
+    m.estimator = 4;
     note(validate(&m).0);
     let mut m = ok;
     m.flags = 0x8000_0000;

@@ -661,7 +661,7 @@ pub fn stack_from_bytes(r: &mut Bytes, texels: &mut Texels) -> LayeredMaterial {
     let ctrl = r.u8();
     let textures = ctrl & 1 != 0;
     let mut m = LayeredMaterial::new();
-    m.estimator = (r.u8() % 3) as u32;
+    m.estimator = (r.u8() % 4) as u32;
     m.flags = (ctrl >> 1) as u32 & LAYERED_FLAG_TWO_SIDED;
     m.exterior_ior = if r.u8() % 4 == 0 { ior(r) } else { 1.0 };
     if textures {

@@ -430,6 +430,29 @@ fn white_furnace_layered() {
     );
 }
 
+/// The same furnace with `--estimator random_walk`: the host selects the new estimator by name
+/// and its eval keeps the energy.
+#[test]
+fn white_furnace_layered_random_walk() {
+    let json = r#"{"materials": {"coat": {"layers": [
+        {"interface": "dielectric", "ior": 1.5, "alpha": [0.01, 0.01]},
+        {"interface": "diffuse", "albedo": [1, 1, 1]}]}}}"#;
+    let (mean, worst, tol) = furnace(
+        "furnace-random-walk",
+        "newmtl coat\nKd 0.5 0.5 0.5\n",
+        Some(json),
+        &["--estimator", "random_walk"],
+    );
+    assert!(
+        (mean - 1.0).abs() < 0.03,
+        "white furnace mean {mean:.4} with the random walk, expected 1 +- 0.03"
+    );
+    assert!(
+        worst < tol,
+        "a pixel is {worst:.4} away from 1 (tolerance {tol:.4})"
+    );
+}
+
 /// A rough coat (alpha 0.3): the image may be darker than 1 (microfacet energy loss, see above)
 /// but never brighter, and it must not be far from the library's own albedo (~0.7).
 #[test]

@@ -27,7 +27,8 @@ static void usage(FILE *f) {
             "  --seed S           random seed (default 1); same seed => same image\n"
             "  --threads N        worker threads (default: all CPUs); does not change the image\n"
             "  --estimator NAME   layered estimator of every material: unidirectional (ours),\n"
-            "                     bidirectional (GHZ18 baseline) or approximate\n"
+            "                     bidirectional (GHZ18 baseline), random_walk (pbrt-v4\n"
+            "                     baseline) or approximate\n"
             "  --out FILE         output stem: writes FILE.png and FILE.pfm (default out/render)\n"
             "  --reference FILE   PFM to compare with: prints MSE and relative MSE\n"
             "  --camera X,Y,Z,TX,TY,TZ,FOV  eye, target and vertical field of view in degrees\n"
@@ -153,10 +154,11 @@ int main(int argc, char **argv) {
         } else if (strcmp(a, "--estimator") == 0) {
             if (strcmp(v, "unidirectional") == 0) estimator = LAYERED_ESTIMATOR_UNIDIRECTIONAL;
             else if (strcmp(v, "bidirectional") == 0) estimator = LAYERED_ESTIMATOR_BIDIRECTIONAL;
+            else if (strcmp(v, "random_walk") == 0) estimator = LAYERED_ESTIMATOR_RANDOM_WALK;
             else if (strcmp(v, "approximate") == 0) estimator = LAYERED_ESTIMATOR_APPROXIMATE;
             else
-                return die("--estimator: unknown estimator '%s' (expected unidirectional, bidirectional "
-                           "or approximate)", v);
+                return die("--estimator: unknown estimator '%s' (expected unidirectional, bidirectional, "
+                           "random_walk or approximate)", v);
         } else if (strcmp(a, "--out") == 0) {
             out = v;
         } else if (strcmp(a, "--reference") == 0) {

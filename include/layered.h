@@ -35,6 +35,11 @@
 // `LayeredSample::flags`: the walk hit the safety cap on path length (energy was lost).
 #define LAYERED_SAMPLE_CAP_HIT 8
 
+// Throughput below which Russian roulette starts. Above it a path goes on with its weight
+// (absorption, Fresnel and albedo losses stay in the throughput instead of ending paths at
+// random), which is where most of the variance of an analog walk came from.
+#define ROULETTE_BELOW 0.25
+
 // Result of every fallible call. `LAYERED_STATUS_OK` is 0.
 enum LayeredStatus
 #if defined(__cplusplus) || __STDC_VERSION__ >= 202311L
@@ -128,6 +133,10 @@ enum LayeredEstimator
   LAYERED_ESTIMATOR_BIDIRECTIONAL = 1,
   // A fast deterministic approximation (no Monte Carlo): see `estimator/approximate.rs`.
   LAYERED_ESTIMATOR_APPROXIMATE = 2,
+  // The stochastic random walk of pbrt-v4's LayeredBxDF (Physically Based Rendering, 4th
+  // edition, section 14.3) with next-event estimation through the exit interface, its MIS
+  // density corrected, generalised to any stack: see `estimator/random_walk.rs`. A baseline.
+  LAYERED_ESTIMATOR_RANDOM_WALK = 3,
 };
 #ifndef __cplusplus
 #if __STDC_VERSION__ >= 202311L

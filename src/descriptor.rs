@@ -62,6 +62,10 @@ pub enum LayeredEstimator {
     Bidirectional = 1,
     /// A fast deterministic approximation (no Monte Carlo): see `estimator/approximate.rs`.
     Approximate = 2,
+    /// The stochastic random walk of pbrt-v4's LayeredBxDF (Physically Based Rendering, 4th
+    /// edition, section 14.3) with next-event estimation through the exit interface, its MIS
+    /// density corrected, generalised to any stack: see `estimator/random_walk.rs`. A baseline.
+    RandomWalk = 3,
 }
 
 impl LayeredEstimator {
@@ -70,6 +74,7 @@ impl LayeredEstimator {
             0 => Some(Self::Unidirectional),
             1 => Some(Self::Bidirectional),
             2 => Some(Self::Approximate),
+            3 => Some(Self::RandomWalk),
             _ => None,
         }
     }

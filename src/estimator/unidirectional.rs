@@ -328,6 +328,27 @@ fn three_way(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
         )
 }
 
+/// Whether `wi -> wo` lies off the specular peak of the base under the top: the half vector of
+/// the two directions refracted (smoothly) into the gap is more than two roughness widths
+/// from the normal, or a refraction is impossible. A function of the stack and the directions
+/// only, so choosing strategies by it keeps the estimator unbiased.
+fn off_peak(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
+    let top = &stack.interfaces[0];
+    let eta = top.eta_below / top.eta_above;
+    let inside = |w: Vec3| {
+        let t = Vec3::new(w.x / eta, w.y / eta, 0.0);
+        let z2 = 1.0 - t.length_squared();
+        (z2 > 0.0).then(|| Vec3::new(t.x, t.y, z2.sqrt()))
+    };
+    let (Some(a), Some(b)) = (inside(wi), inside(wo)) else {
+        return true;
+    };
+    let h = a + b;
+    let g = stack.interfaces[1].ggx;
+    let (x, y) = (h.x / (h.z * g.ax), h.y / (h.z * g.ay));
+    x * x + y * y > 4.0
+}
+
 /// The chain's link under the top reflected backwards by the interface below it: light that
 /// arrives at that interface from `up` (pointing up) leaves along the chain direction; `a`
 /// is the value from there to the exit over the density `p_rev` of `up`, `p_fwd` the density
@@ -521,17 +542,20 @@ pub fn eval_path(
     let mut chain = Chain::new(wo, rng.next_u64());
     let mut f = Rgb::ZERO;
     let tw = three_way(stack, wi, wo);
-    // At medium vertices (many per path in dense media) the third strategy pays off only
-    // for a narrow lobe below; elsewhere those paths keep the two-way weights.
-    let tw_medium = tw && {
-        let g = stack.interfaces[1].ggx;
-        (g.ax * g.ay).sqrt() < NARROW_ALPHA
-    };
     // Scattering depth of the gap under the top, for the three-way weights.
     let depth1 = if tw {
         scattering_depth(stack, 1, None)
     } else {
         0.0
+    };
+    // Over a clear gap, near the base's specular peak, the chain connection alone samples the
+    // single bounce well and the other strategies only cost time and dilute its weight.
+    let tw = tw && (depth1 > 0.0 || off_peak(stack, wi, wo));
+    // At medium vertices (many per path in dense media) the third strategy pays off only
+    // for a narrow lobe below; elsewhere those paths keep the two-way weights.
+    let tw_medium = tw && {
+        let g = stack.interfaces[1].ggx;
+        (g.ax * g.ay).sqrt() < NARROW_ALPHA
     };
     let refl = if tw {
         Reflected::new(stack, &mut chain, exit, rng)

@@ -53,22 +53,35 @@ pub fn eval(
     let (wi, wo) = (direction(wi)?, direction(wo)?);
     let mut stack = Stack::new();
     stack::resolve_into(m, p, Reduce::All, &mut |_| {}, &mut stack)?;
+    eval_resolved(m, &stack, wi, wo, seed, samples)
+}
+
+/// `eval` past its checks: unit directions, `stack` resolved from `m` (`samples` > 0). The
+/// batch calls share one resolved stack between rows when no texture can differ.
+pub fn eval_resolved(
+    m: &LayeredMaterial,
+    stack: &Stack,
+    wi: Vec3,
+    wo: Vec3,
+    seed: u64,
+    samples: u32,
+) -> Result<([f32; 3], LayeredEvalStats), LayeredStatus> {
     if stack.estimator == LayeredEstimator::Bidirectional
-        && estimator::bidirectional::unsupported(&stack)
+        && estimator::bidirectional::unsupported(stack)
     {
         return Err(LayeredStatus::Unsupported);
     }
-    let k = side(m, &stack, wi);
+    let k = side(m, stack, wi);
     let (wi, wo) = (wi * k, wo * k);
     let mut out = LayeredEvalStats {
         paths: samples,
         ..Default::default()
     };
-    if !usable(&stack, wi) || !usable(&stack, wo) {
+    if !usable(stack, wi) || !usable(stack, wo) {
         return Ok(([0.0; 3], out));
     }
     let mut rng = Sampler::new(seed);
-    let (f, err, stats, caps) = estimator::eval(&stack, wi, wo, samples, &mut rng);
+    let (f, err, stats, caps) = estimator::eval(stack, wi, wo, samples, &mut rng);
     out.vertices = stats.vertices;
     out.cap_hits = caps;
     out.std_error = err.to_array();
@@ -84,15 +97,25 @@ pub fn sample(
     let wi = direction(wi)?;
     let mut stack = Stack::new();
     stack::resolve_into(m, p, Reduce::All, &mut |_| {}, &mut stack)?;
-    let k = side(m, &stack, wi);
+    sample_resolved(m, &stack, wi, seed)
+}
+
+/// `sample` past its checks: a unit `wi`, `stack` resolved from `m`.
+pub fn sample_resolved(
+    m: &LayeredMaterial,
+    stack: &Stack,
+    wi: Vec3,
+    seed: u64,
+) -> Result<LayeredSample, LayeredStatus> {
+    let k = side(m, stack, wi);
     let wi = wi * k;
     let none = LayeredSample::default();
-    if !usable(&stack, wi) {
+    if !usable(stack, wi) {
         return Ok(none);
     }
     let mut rng = Sampler::new(seed);
     let mut stats = PathStats::default();
-    let Some((wo, weight, delta)) = estimator::sample(&stack, wi, &mut rng, &mut stats) else {
+    let Some((wo, weight, delta)) = estimator::sample(stack, wi, &mut rng, &mut stats) else {
         return Ok(LayeredSample {
             flags: if stats.cap_hit {
                 LAYERED_SAMPLE_CAP_HIT
@@ -124,7 +147,7 @@ pub fn sample(
         pdf: if delta {
             0.0
         } else {
-            finite_or_zero(estimator::pdf(&stack, wi, wo))
+            finite_or_zero(estimator::pdf(stack, wi, wo))
         },
         flags,
     })
@@ -140,12 +163,17 @@ pub fn pdf(
     let (wi, wo) = (direction(wi)?, direction(wo)?);
     let mut stack = Stack::new();
     stack::resolve_into(m, p, Reduce::All, &mut |_| {}, &mut stack)?;
-    let k = side(m, &stack, wi);
+    Ok(pdf_resolved(m, &stack, wi, wo))
+}
+
+/// `pdf` past its checks: unit directions, `stack` resolved from `m`.
+pub fn pdf_resolved(m: &LayeredMaterial, stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
+    let k = side(m, stack, wi);
     let (wi, wo) = (wi * k, wo * k);
-    if !usable(&stack, wi) || !usable(&stack, wo) {
-        return Ok(0.0);
+    if !usable(stack, wi) || !usable(stack, wo) {
+        return 0.0;
     }
-    Ok(finite_or_zero(estimator::pdf(&stack, wi, wo)))
+    finite_or_zero(estimator::pdf(stack, wi, wo))
 }
 
 /// A density that underflowed or overflowed (degenerate but legal IORs) becomes 0.

@@ -15,7 +15,7 @@ use crate::interface::{Interface, Kind};
 use crate::medium::Slab;
 use crate::microfacet::Ggx;
 use crate::status::LayeredStatus;
-use crate::validate::{self, Range, MIN_ALPHA};
+use crate::validate::{self, Range, Valid, MIN_ALPHA};
 use crate::Rgb;
 
 pub const MAX: usize = LAYERED_MAX_LAYERS;
@@ -257,7 +257,18 @@ pub fn resolve_into(
     note: &mut impl FnMut(Note),
     s: &mut Stack,
 ) -> Result<(), LayeredStatus> {
-    validate::status(m)?;
+    resolve_valid_into(Valid::status(m)?, point, reduce, note, s)
+}
+
+/// As `resolve_into` for a material validated before (the batch calls check once per call).
+pub fn resolve_valid_into(
+    m: Valid<'_>,
+    point: &LayeredShadingPoint,
+    reduce: Reduce,
+    note: &mut impl FnMut(Note),
+    s: &mut Stack,
+) -> Result<(), LayeredStatus> {
+    let m = m.get();
     let look = Lookup { m, p: point };
     s.interfaces.clear();
     s.gaps.clear();

@@ -35,6 +35,15 @@ const FIELDS: &[(&str, &CStr)] = &[
     ("alpha", c"alpha"),
     ("medium", c"medium"),
     ("materials", c"materials"),
+    // Arguments of the batch calls.
+    ("material", c"material"),
+    ("points", c"points"),
+    ("wi", c"wi"),
+    ("wo", c"wo"),
+    ("samples", c"samples"),
+    ("out", c"out"),
+    ("stats", c"stats"),
+    ("row_status", c"row_status"),
 ];
 
 /// Static C string for a field name used in an `Error` (NULL if unknown).
@@ -324,4 +333,25 @@ fn check<const MSG: bool>(m: &LayeredMaterial) -> Result<(), Error> {
         ));
     }
     Ok(())
+}
+
+/// A descriptor that passed validation. The batch calls check a material once and then
+/// resolve it for many rows through `stack::resolve_valid_into`, which takes this as proof.
+#[derive(Clone, Copy, Debug)]
+pub struct Valid<'a>(&'a LayeredMaterial);
+
+impl<'a> Valid<'a> {
+    /// As `validate`, with the full error (and its message) on failure.
+    pub fn check(m: &'a LayeredMaterial) -> Result<Self, Error> {
+        validate(m).map(|()| Valid(m))
+    }
+
+    /// As `status`: no message, no allocation.
+    pub fn status(m: &'a LayeredMaterial) -> Result<Self, LayeredStatus> {
+        status(m).map(|()| Valid(m))
+    }
+
+    pub fn get(self) -> &'a LayeredMaterial {
+        self.0
+    }
 }

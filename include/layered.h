@@ -13,7 +13,7 @@
 #define LAYERED_NO_TEXTURE -1
 
 // Version of the descriptor layout, also encoded in `layered_version()`.
-#define LAYERED_ABI_VERSION 1
+#define LAYERED_ABI_VERSION 2
 
 // `LayeredMaterial::flags`: an opaque stack looks the same from below as from above (thin
 // shells). Without it an opaque stack is black from below. Transmissive stacks ignore it.
@@ -31,6 +31,9 @@
 
 // `LayeredSample::flags`: the walk hit the safety cap on path length (energy was lost).
 #define LAYERED_SAMPLE_CAP_HIT 8
+
+// The most worker threads a batch call uses; larger `threads` arguments are taken as this.
+#define LAYERED_MAX_THREADS 256
 
 // Result of every fallible call. `LAYERED_STATUS_OK` is 0.
 enum LayeredStatus
@@ -357,6 +360,76 @@ LayeredStatus layered_json_material_names(const char *json,
                                           size_t cap,
                                           uint32_t *count,
                                           LayeredError *error);
+
+// The seed `layered_eval_ex`, `layered_sample` or `layered_pdf` takes to reproduce row `row`
+// of a batch call made with `seed`. Rows of calls made with different seeds are independent.
+uint64_t layered_batch_seed(uint64_t seed, size_t row);
+
+// `layered_eval_ex` for `n` rows, on `threads` threads: 0 every core, 1 the calling thread
+// only, k > 1 a pool of k workers (at most `LAYERED_MAX_THREADS`; the library keeps a few pools
+// between calls), the calling thread waiting; the results are bit-identical for any value, and
+// the texture callback is called from the workers. Row i reads `wi[3i..3i+3]`,
+// `wo[3i..3i+3]` and `points[i]` (`points` may be NULL: every row at the all-zero point), is
+// seeded with `layered_batch_seed(seed, i)` and writes `out_f[3i..3i+3]` and, when the arrays
+// are not NULL, `stats[i]` and `row_status[i]`: row i equals `layered_eval_ex` of its inputs
+// with that seed, bit for bit.
+//
+// Errors: the material, `samples` and the pointers are checked once. If they fail, the call
+// returns that status, fills `error` (when not NULL) and writes nothing else. Otherwise every
+// row is computed: a row whose own input is bad (a NaN, infinite or zero direction; a NaN
+// texel at its point) gets the status the single call would return in `row_status[i]` and
+// zeros as output, the other rows their results, and the call returns the status of the lowest
+// failed row with `error` naming it ("row 17: ..."; `field` "wi" or "wo" for a bad direction).
+// Arrays must be aligned for their type; no output may overlap another array
+// (`LAYERED_STATUS_INVALID_ARGUMENT`). With `n == 0` the array pointers may be NULL.
+//
+// # Safety
+// Non-NULL arrays hold `n` rows; `material` and `error` as for `layered_validate`.
+LayeredStatus layered_eval_batch(const LayeredMaterial *material,
+                                 size_t n,
+                                 const LayeredShadingPoint *points,
+                                 const float *wi,
+                                 const float *wo,
+                                 uint64_t seed,
+                                 uint32_t samples,
+                                 uint32_t threads,
+                                 float *out_f,
+                                 LayeredEvalStats *stats,
+                                 uint32_t *row_status,
+                                 LayeredError *error);
+
+// `layered_sample` for `n` rows: row i samples from `wi[3i..3i+3]` at `points[i]` with
+// `layered_batch_seed(seed, i)` into `out[i]`. Threads, errors and arrays as for
+// `layered_eval_batch`; a failed row gets an empty sample (flags 0).
+//
+// # Safety
+// As `layered_eval_batch`.
+LayeredStatus layered_sample_batch(const LayeredMaterial *material,
+                                   size_t n,
+                                   const LayeredShadingPoint *points,
+                                   const float *wi,
+                                   uint64_t seed,
+                                   uint32_t threads,
+                                   LayeredSample *out,
+                                   uint32_t *row_status,
+                                   LayeredError *error);
+
+// `layered_pdf` for `n` rows into `out_pdf[i]` (seeded like `layered_eval_batch`; the pdf
+// ignores its seed today). Threads, errors and arrays as for `layered_eval_batch`; a failed
+// row gets 0.
+//
+// # Safety
+// As `layered_eval_batch`.
+LayeredStatus layered_pdf_batch(const LayeredMaterial *material,
+                                size_t n,
+                                const LayeredShadingPoint *points,
+                                const float *wi,
+                                const float *wo,
+                                uint64_t seed,
+                                uint32_t threads,
+                                float *out_pdf,
+                                uint32_t *row_status,
+                                LayeredError *error);
 
 #ifdef __cplusplus
 }  // extern "C"

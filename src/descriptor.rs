@@ -11,7 +11,7 @@ pub const LAYERED_MAX_LAYERS: usize = 64;
 pub const LAYERED_NO_TEXTURE: i32 = -1;
 
 /// Version of the descriptor layout, also encoded in `layered_version()`.
-pub const LAYERED_ABI_VERSION: u32 = 1;
+pub const LAYERED_ABI_VERSION: u32 = 2;
 
 /// Kind of one entry of the stack (`LayeredLayer::kind`).
 #[repr(u32)]

@@ -8,6 +8,9 @@ use crate::api;
 use crate::descriptor::*;
 use crate::status::{Error, LayeredStatus};
 
+mod batch;
+pub use batch::*;
+
 /// Runs `body` and turns a panic into `LAYERED_STATUS_INTERNAL`, so that no unwind ever
 /// crosses the boundary.
 fn guard(body: impl FnOnce() -> LayeredStatus) -> LayeredStatus {

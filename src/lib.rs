@@ -10,6 +10,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod api;
+pub mod batch;
 pub mod descriptor;
 pub mod estimator;
 pub mod ffi;
@@ -19,6 +20,7 @@ pub mod interface;
 pub mod json;
 pub mod medium;
 pub mod microfacet;
+pub mod pool;
 pub mod rng;
 pub mod stack;
 pub mod status;

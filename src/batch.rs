@@ -53,7 +53,7 @@ impl BatchError {
         }
     }
 
-    /// The error as the C API reports it (`LayeredError`): a failed row is named in the message.
+    /// The error with its place: a failed row is named in the message.
     pub fn to_error(&self) -> Error {
         match self {
             BatchError::Call(e) => e.clone(),
@@ -159,7 +159,8 @@ impl<'a> Batch<'a> {
     ) -> Option<(usize, LayeredStatus)> {
         let zero = LayeredShadingPoint::default();
         let status = Sink::new(status);
-        let threads = pool::get(self.threads);
+        // A single row gains nothing from waking a pool.
+        let threads = if n > 1 { pool::get(self.threads) } else { None };
         let workers = threads.as_ref().map_or(1, |p| p.current_num_threads());
         // Rows per task: several tasks per thread for balance, few enough to keep the
         // scheduling cost far below the rows' own.

@@ -3,7 +3,7 @@
 //! `tests/batch.rs`, `pool_reuse_is_cheap`). These pools are the library's only global state;
 //! results never depend on them.
 
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 
 use rayon::{ThreadPool, ThreadPoolBuilder};
 
@@ -27,8 +27,10 @@ static CACHE: Mutex<Cache> = Mutex::new(Cache {
 
 /// The number of threads a batch call runs on: 0 means every core, 1 the calling thread.
 pub fn effective(threads: u32) -> usize {
+    // Asked once: the answer reads cgroup files, which costs more than a small batch.
+    static CORES: OnceLock<usize> = OnceLock::new();
     match threads {
-        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        0 => *CORES.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
         n => n as usize,
     }
     .min(LAYERED_MAX_THREADS as usize)

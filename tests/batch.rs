@@ -430,7 +430,7 @@ fn bad_rows_get_their_status_and_the_others_their_results() {
         assert_eq!(e.status, LayeredStatus::InvalidDirection);
         assert_eq!(e.error.status, LayeredStatus::InvalidDirection as u32);
         assert!(
-            message(&e.error).contains("row 5: "),
+            message(&e.error).starts_with("row 5: wi: "),
             "{}",
             message(&e.error)
         );
@@ -452,7 +452,7 @@ fn bad_rows_get_their_status_and_the_others_their_results() {
         let e = eval_batch(&m, &r2, false, 5, 1, t);
         assert_eq!(e.status, LayeredStatus::InvalidDirection);
         assert!(
-            message(&e.error).contains("row 33: "),
+            message(&e.error).starts_with("row 33: wo: "),
             "{}",
             message(&e.error)
         );

@@ -100,15 +100,24 @@ unsafe fn slice_mut<'a, U>(s: Option<Span>) -> Option<&'a mut [U]> {
     s.map(|s| std::slice::from_raw_parts_mut(s.start as *mut U, s.bytes / size_of::<U>()))
 }
 
-/// The status of `r`, with the error written to `error` on failure.
+/// The status of `r`, with the error written to `error` on failure. A failed row leads the
+/// message ("row 17: wi: ..."), with `field` naming the bad direction.
 unsafe fn report(r: Result<(), BatchError>, error: *mut LayeredError) -> LayeredStatus {
-    match r {
-        Ok(()) => LayeredStatus::Ok,
-        Err(e) => {
-            write_error(error, &e.to_error());
-            e.status()
+    let e = match r {
+        Ok(()) => return LayeredStatus::Ok,
+        Err(e) => e,
+    };
+    if let BatchError::Row { row, status, field } = e {
+        let what = field.map_or(String::new(), |f| format!("{f}: "));
+        let text = format!("row {row}: {what}{}", status.as_str());
+        write_error(error, &Error::new(status, -1, None, text));
+        if let (Some(out), Some(f)) = (error.as_mut(), field) {
+            out.field = crate::validate::field_cstr(f);
         }
+    } else {
+        write_error(error, &e.to_error());
     }
+    e.status()
 }
 
 /// The material, or the call's error.

@@ -35,6 +35,15 @@ def _int(v, hi, what):
     return v
 
 
+def _addr(a):
+    """Address of a C-contiguous array's data (from_buffer is cheaper than `a.ctypes.data`,
+    which matters for small calls; read-only and empty arrays take the general way)."""
+    try:
+        return C.addressof(C.c_char.from_buffer(a))
+    except (TypeError, ValueError):
+        return a.ctypes.data
+
+
 def _dirs(x, what):
     a = np.asarray(x, dtype=np.float32)
     if a.shape == (3,):
@@ -168,9 +177,9 @@ class Material:
         stats = np.empty(n, _lib.STATS_DTYPE) if return_stderr else None
         rows, err = np.zeros(n, np.uint32), _lib.Error()
         st = lib.layered_eval_batch(
-            self._ptr, n, None, wi.ctypes.data, wo.ctypes.data, _int(seed, _U64, "seed"),
-            _int(samples, _U32, "samples"), _int(threads, _U32, "threads"), f.ctypes.data,
-            None if stats is None else stats.ctypes.data, rows.ctypes.data, C.byref(err))
+            self._ptr, n, None, _addr(wi), _addr(wo), _int(seed, _U64, "seed"),
+            _int(samples, _U32, "samples"), _int(threads, _U32, "threads"), _addr(f),
+            None if stats is None else _addr(stats), _addr(rows), C.byref(err))
         _check(st, err, rows)
         return (f, np.ascontiguousarray(stats["std_error"])) if return_stderr else f
 
@@ -180,9 +189,9 @@ class Material:
         n = len(wi)
         p = np.empty(n, np.float32)
         rows, err = np.zeros(n, np.uint32), _lib.Error()
-        st = lib.layered_pdf_batch(self._ptr, n, None, wi.ctypes.data, wo.ctypes.data, 0,
-                                   _int(threads, _U32, "threads"), p.ctypes.data,
-                                   rows.ctypes.data, C.byref(err))
+        st = lib.layered_pdf_batch(self._ptr, n, None, _addr(wi), _addr(wo), 0,
+                                   _int(threads, _U32, "threads"), _addr(p),
+                                   _addr(rows), C.byref(err))
         _check(st, err, rows)
         return p
 
@@ -193,9 +202,9 @@ class Material:
         n = len(wi)
         out = np.empty(n, _lib.SAMPLE_DTYPE)
         rows, err = np.zeros(n, np.uint32), _lib.Error()
-        st = lib.layered_sample_batch(self._ptr, n, None, wi.ctypes.data,
+        st = lib.layered_sample_batch(self._ptr, n, None, _addr(wi),
                                       _int(seed, _U64, "seed"), _int(threads, _U32, "threads"),
-                                      out.ctypes.data, rows.ctypes.data, C.byref(err))
+                                      _addr(out), _addr(rows), C.byref(err))
         _check(st, err, rows)
         return Samples(*(np.ascontiguousarray(out[k]) for k in ("wo", "weight", "pdf", "flags")))
 

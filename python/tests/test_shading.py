@@ -32,8 +32,13 @@ def test_shapes_and_broadcasting(materials):
     assert wo_ is s.wo
     assert m.albedo([[0, 0, 1], [0.5, 0, 1]], samples=100).shape == (2, 3)
     assert m.eval(np.zeros((0, 3)), np.zeros((0, 3))).shape == (0, 3)
-    # Float64, integer and list input are all accepted.
+    # Float64, integer, list, read-only and strided input are all accepted.
     assert np.array_equal(m.eval(np.array([0.0, 0.0, 1.0]), wo), m.eval([0, 0, 1], wo))
+    ro = np.array(wo, np.float32)
+    ro.setflags(write=False)
+    assert np.array_equal(m.eval([0, 0, 1], ro), m.eval([0, 0, 1], wo))
+    assert np.array_equal(m.eval([0, 0, 1], np.asfortranarray(wo)), m.eval([0, 0, 1], wo))
+    assert np.array_equal(m.pdf(wo[::2], wo[::2]), m.pdf(wo, wo)[::2])
     with pytest.raises(ValueError):
         m.eval([0, 1], wo)
     with pytest.raises(ValueError):

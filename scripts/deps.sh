@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # Installs the Debian packages the C host, the C examples and their tests need, when missing:
-# Embree 3, stb, a C/C++ toolchain, make and Python 3 (the ctypes example). Uses sudo when not root.
+# Embree 3, stb, a C/C++ toolchain, make, and Python 3 with venv (the Python package's tests,
+# scripts/python-test.sh, which takes numpy, pytest and matplotlib from PyPI). Uses sudo when
+# not root.
 set -euo pipefail
 missing=()
-for pkg in libembree-dev libstb-dev make gcc g++ python3; do
+for pkg in libembree-dev libstb-dev make gcc g++ python3 python3-venv; do
     if ! dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed"; then
         missing+=("$pkg")
     fi

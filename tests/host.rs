@@ -1,8 +1,8 @@
 //! Builds and runs the C side: the Embree host (`c_examples/pathtracer`, also under
-//! AddressSanitizer + UndefinedBehaviorSanitizer), the minimal C program, the C++ caller and the
-//! Python ctypes caller.
+//! AddressSanitizer + UndefinedBehaviorSanitizer), the minimal C program and the C++ caller.
+//! (The Python package has its own tests: `python/tests`, run by `scripts/test.sh`.)
 //!
-//! Needs `make`, a C/C++ compiler, `python3` and Debian's `libembree-dev` + `libstb-dev`
+//! Needs `make`, a C/C++ compiler and Debian's `libembree-dev` + `libstb-dev`
 //! (`scripts/demo.sh` installs them). A missing prerequisite fails the test with a message; no
 //! test is skipped.
 //!
@@ -768,20 +768,4 @@ fn cpp_caller_runs() {
     let out = run(&build.join("caller"), &[]);
     assert!(out.status.success(), "{}", describe("C++ caller", &out));
     assert!(text(&out.stdout).contains("rejected as expected"));
-}
-
-#[test]
-fn python_ctypes_caller_runs() {
-    let so = lib_dir().join("liblayered.so");
-    let out = Command::new("python3")
-        .arg(root().join("c_examples/python/layered_ctypes.py"))
-        .env("LAYERED_LIB", &so)
-        .output()
-        .expect("cannot run python3 (install python3)");
-    assert!(
-        out.status.success(),
-        "{}",
-        describe("python ctypes caller", &out)
-    );
-    assert!(text(&out.stdout).trim_end().ends_with("ok"));
 }

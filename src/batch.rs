@@ -123,8 +123,10 @@ impl<'a> Batch<'a> {
             check_len(p.len(), n, "points")?;
         }
         // The message is built only on failure: the no-allocation path stays clean.
-        Valid::status(self.material)
-            .map_err(|_| BatchError::Call(Valid::check(self.material).unwrap_err()))
+        Valid::status(self.material).map_err(|s| {
+            let e = Valid::check(self.material).err();
+            BatchError::Call(e.unwrap_or_else(|| Error::new(s, -1, None, s.as_str().into())))
+        })
     }
 
     /// The stack all rows share, when no texture can make them differ: texture ids require a

@@ -227,8 +227,10 @@ class Material:
                     weight = self.sample(np.broadcast_to(w, (k, 3)),
                                          lib.layered_batch_seed(row_seed, c), threads).weight
                 except LayeredError as e:
-                    e.row = j
-                    raise
+                    # The failed call's rows are samples of wi[j]: name j.
+                    text = lib.layered_status_str(e.status).decode()
+                    raise LayeredError(e.status, f"row {j}: {e.field or 'wi'}: {text}",
+                                       field=e.field, row=j) from None
                 weight = weight.astype(np.float64)
                 s1 += weight.sum(axis=0)
                 s2 += np.square(weight).sum(axis=0)

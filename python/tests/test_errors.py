@@ -56,7 +56,8 @@ def test_bad_rows_name_the_lowest():
     e = raises(lambda: m.sample(wi))  # sample reads no wo
     assert (e.row, e.field) == (40, "wi")
     e = raises(lambda: m.albedo(wi[38:42], samples=10))
-    assert e.row == 2 and e.field == "wi"
+    assert (e.row, e.field, e.status_name) == (2, "wi", "INVALID_DIRECTION")
+    assert e.message.startswith("row 2: wi: ")
 
 
 def test_call_errors():

@@ -13,13 +13,9 @@
 // `LayeredParam` is the constant `value`. Texture ids start at 1.
 #define LAYERED_NO_TEXTURE 0
 
-<<<<<<< HEAD
 // Version of the C ABI (the descriptor layout and the meaning of its fields), returned by
 // `layered_abi_version()`. A program compiled against this header should check that
 // `layered_abi_version() == LAYERED_ABI_VERSION` before calling anything else.
-=======
-// Version of the descriptor layout, also encoded in `layered_version()`.
->>>>>>> issue-11
 #define LAYERED_ABI_VERSION 2
 
 // `LayeredMaterial::flags`: an opaque stack looks the same from below as from above (thin
@@ -39,15 +35,13 @@
 // `LayeredSample::flags`: the walk hit the safety cap on path length (energy was lost).
 #define LAYERED_SAMPLE_CAP_HIT 8
 
-<<<<<<< HEAD
 // Throughput below which Russian roulette starts. Above it a path goes on with its weight
 // (absorption, Fresnel and albedo losses stay in the throughput instead of ending paths at
 // random), which is where most of the variance of an analog walk came from.
 #define ROULETTE_BELOW 0.25
-=======
+
 // The most worker threads a batch call uses; larger `threads` arguments are taken as this.
 #define LAYERED_MAX_THREADS 256
->>>>>>> issue-11
 
 // Result of every fallible call. `LAYERED_STATUS_OK` is 0.
 enum LayeredStatus
@@ -431,18 +425,18 @@ uint64_t layered_batch_seed(uint64_t seed, size_t row);
 //
 // # Safety
 // Non-NULL arrays hold `n` rows; `material` and `error` as for `layered_validate`.
-LayeredStatus layered_eval_batch(const LayeredMaterial *material,
+LayeredStatus layered_eval_batch(const struct LayeredMaterial *material,
                                  size_t n,
-                                 const LayeredShadingPoint *points,
+                                 const struct LayeredShadingPoint *points,
                                  const float *wi,
                                  const float *wo,
                                  uint64_t seed,
                                  uint32_t samples,
                                  uint32_t threads,
                                  float *out_f,
-                                 LayeredEvalStats *stats,
+                                 struct LayeredEvalStats *stats,
                                  uint32_t *row_status,
-                                 LayeredError *error);
+                                 struct LayeredError *error);
 
 // `layered_sample` for `n` rows: row i samples from `wi[3i..3i+3]` at `points[i]` with
 // `layered_batch_seed(seed, i)` into `out[i]`. Threads, errors and arrays as for
@@ -450,15 +444,15 @@ LayeredStatus layered_eval_batch(const LayeredMaterial *material,
 //
 // # Safety
 // As `layered_eval_batch`.
-LayeredStatus layered_sample_batch(const LayeredMaterial *material,
+LayeredStatus layered_sample_batch(const struct LayeredMaterial *material,
                                    size_t n,
-                                   const LayeredShadingPoint *points,
+                                   const struct LayeredShadingPoint *points,
                                    const float *wi,
                                    uint64_t seed,
                                    uint32_t threads,
-                                   LayeredSample *out,
+                                   struct LayeredSample *out,
                                    uint32_t *row_status,
-                                   LayeredError *error);
+                                   struct LayeredError *error);
 
 // `layered_pdf` for `n` rows into `out_pdf[i]` (seeded like `layered_eval_batch`; the pdf
 // ignores its seed today). Threads, errors and arrays as for `layered_eval_batch`; a failed
@@ -466,16 +460,16 @@ LayeredStatus layered_sample_batch(const LayeredMaterial *material,
 //
 // # Safety
 // As `layered_eval_batch`.
-LayeredStatus layered_pdf_batch(const LayeredMaterial *material,
+LayeredStatus layered_pdf_batch(const struct LayeredMaterial *material,
                                 size_t n,
-                                const LayeredShadingPoint *points,
+                                const struct LayeredShadingPoint *points,
                                 const float *wi,
                                 const float *wo,
                                 uint64_t seed,
                                 uint32_t threads,
                                 float *out_pdf,
                                 uint32_t *row_status,
-                                LayeredError *error);
+                                struct LayeredError *error);
 
 #ifdef __cplusplus
 }  // extern "C"

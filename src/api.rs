@@ -102,20 +102,20 @@ pub fn sample_with(
     m: &LayeredMaterial,
     p: &LayeredShadingPoint,
     wi: [f32; 3],
-    mut rng: Sampler,
+    rng: Sampler,
 ) -> Result<LayeredSample, LayeredStatus> {
     let wi = direction(wi)?;
     let mut stack = Stack::new();
     stack::resolve_into(m, p, Reduce::All, &mut |_| {}, &mut stack)?;
-    sample_resolved(m, &stack, wi, seed)
+    sample_resolved(m, &stack, wi, rng)
 }
 
-/// `sample` past its checks: a unit `wi`, `stack` resolved from `m`.
+/// `sample` past its checks: a unit `wi`, `stack` resolved from `m`, numbers from `rng`.
 pub fn sample_resolved(
     m: &LayeredMaterial,
     stack: &Stack,
     wi: Vec3,
-    seed: u64,
+    mut rng: Sampler,
 ) -> Result<LayeredSample, LayeredStatus> {
     let k = side(m, stack, wi);
     let wi = wi * k;

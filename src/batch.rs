@@ -18,7 +18,7 @@ use crate::api;
 use crate::descriptor::*;
 use crate::estimator;
 use crate::pool;
-use crate::rng::mix64;
+use crate::rng::{mix64, Sampler};
 use crate::stack::{self, Reduce, Stack};
 use crate::status::{Error, LayeredStatus};
 use crate::validate::Valid;
@@ -308,7 +308,12 @@ impl<'a> Batch<'a> {
         let base = mix64(self.seed);
         let first = self.run(valid, shared.as_ref(), n, status, |i, stack| {
             let r = api::direction(wi[i]).and_then(|a| {
-                api::sample_resolved(self.material, stack?, a, base.wrapping_add(i as u64))
+                api::sample_resolved(
+                    self.material,
+                    stack?,
+                    a,
+                    Sampler::new(base.wrapping_add(i as u64)),
+                )
             });
             // SAFETY: as in `eval`.
             unsafe { o.put(i, r.unwrap_or_default()) };

@@ -35,11 +35,6 @@
 // `LayeredSample::flags`: the walk hit the safety cap on path length (energy was lost).
 #define LAYERED_SAMPLE_CAP_HIT 8
 
-// Throughput below which Russian roulette starts. Above it a path goes on with its weight
-// (absorption, Fresnel and albedo losses stay in the throughput instead of ending paths at
-// random), which is where most of the variance of an analog walk came from.
-#define ROULETTE_BELOW 0.25
-
 // The most worker threads a batch call uses; larger `threads` arguments are taken as this.
 #define LAYERED_MAX_THREADS 256
 

@@ -162,7 +162,10 @@ impl Lookup<'_> {
             return Ok(None);
         }
         if n.z < 0.02 {
-            let xy = Vec3::new(n.x, n.y, 0.0).normalize_or_zero() * (1.0f32 - 0.02 * 0.02).sqrt();
+            // Scaled before normalising: the square of a tilt component like 1e-30 underflows,
+            // which left a zero tilt and a normal of length 0.02.
+            let xy = Vec3::new(n.x, n.y, 0.0);
+            let xy = (xy / xy.abs().max_element()).normalize() * (1.0f32 - 0.02 * 0.02).sqrt();
             n = Vec3::new(xy.x, xy.y, 0.02);
         }
         Ok((n.z < 1.0 - 1e-7).then(|| Frame::from_normal(n)))

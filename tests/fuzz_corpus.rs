@@ -7,6 +7,17 @@
 //! A failing input is written to `target/fuzz-failures/<target>-<hash>` and named in the panic
 //! message; replay one with `LAYERED_FUZZ_REPLAY=<file> cargo test --test fuzz_corpus replay --
 //! --ignored --nocapture` (it prints the decoded material).
+//!
+//! A longer campaign with the same generator (not part of `cargo test`; SECURITY.md has the
+//! figures of the last one), on every core, optionally under AddressSanitizer:
+//!
+//! ```sh
+//! LAYERED_FUZZ_EXECS=10000000 nice -n 19 cargo test --test fuzz_corpus long -- --ignored --nocapture
+//! ```
+//!
+//! `LAYERED_FUZZ_TARGET` (`descriptor`, `stack`, default both), `LAYERED_FUZZ_THREADS`
+//! (default: the cores), `LAYERED_FUZZ_SEED` and `LAYERED_FUZZ_SECS` (a time cap per target)
+//! tune it; it does not stop at a failure but saves every failing input and fails at the end.
 
 #[path = "../fuzz/fuzz_targets/common.rs"]
 mod common;
@@ -197,6 +208,133 @@ fn descriptor_target_corpus_and_generated() {
 #[test]
 fn stack_target_corpus_and_generated() {
     campaign("stack", common::stack, usize::MAX, 0x5EED_0002);
+}
+
+fn env_u64(name: &str, default: u64) -> u64 {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+/// One campaign input: a stacked mutation of a corpus file, or (one in eight) random bytes,
+/// which every `stack` input decodes to a legal stack and `descriptor` to a raw descriptor.
+fn generate(g: &mut Gen, corpus: &[(PathBuf, Vec<u8>)], align_from: usize) -> Vec<u8> {
+    if g.below(8) == 0 {
+        let max = if g.below(4) == 0 { 11_000 } else { 400 };
+        let n = 1 + g.below(max);
+        return (0..n).map(|_| g.next() as u8).collect();
+    }
+    let mut data = corpus[g.below(corpus.len())].1.clone();
+    for _ in 0..1 + g.below(6) {
+        mutate(g, &mut data, align_from);
+    }
+    data
+}
+
+/// Runs `execs` generated inputs of `target` on `threads` threads (own seeds), saving failures
+/// under `target/fuzz-failures/`; returns (executions, distinct failure messages).
+fn long_campaign(
+    target: &str,
+    body: fn(&[u8]),
+    align_from: usize,
+    execs: u64,
+    threads: u64,
+    seed: u64,
+    secs: u64,
+) -> (u64, Vec<String>) {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    use std::sync::Mutex;
+    let corpus = files(&root().join("fuzz/corpus").join(target));
+    let regressions = files(&root().join("fuzz/regressions").join(target));
+    let done = AtomicU64::new(0);
+    let failures = Mutex::new(Vec::<String>::new());
+    let start = Instant::now();
+    let deadline = Duration::from_secs(secs);
+    let run = |data: &[u8]| {
+        if let Err(e) = std::panic::catch_unwind(|| body(data)) {
+            let msg = e
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_default();
+            let dir = root().join("target").join("fuzz-failures");
+            std::fs::create_dir_all(&dir).unwrap();
+            let path = dir.join(format!("{target}-{:016x}", hash(data)));
+            std::fs::write(&path, data).unwrap();
+            let mut f = failures.lock().unwrap();
+            // One line per distinct message head (the values after a colon vary).
+            let head: String = msg.split(':').next().unwrap_or("").to_string();
+            if !f.iter().any(|m| m.starts_with(&head)) {
+                f.push(format!("{msg} (first: {})", path.display()));
+            }
+        }
+    };
+    for (_, data) in corpus.iter().chain(&regressions) {
+        run(data);
+    }
+    let per_thread = execs.div_ceil(threads);
+    std::thread::scope(|s| {
+        for t in 0..threads {
+            let (run, done, corpus) = (&run, &done, &corpus);
+            s.spawn(move || {
+                let mut g = Gen(seed ^ (t + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+                for i in 0..per_thread {
+                    if i % 4096 == 0 && start.elapsed() > deadline {
+                        break;
+                    }
+                    let data = generate(&mut g, corpus, align_from);
+                    run(&data);
+                    let n = done.fetch_add(1, Ordering::Relaxed) + 1;
+                    if n % 1_000_000 == 0 {
+                        eprintln!(
+                            "{target}: {n} executions, {:.0} s",
+                            start.elapsed().as_secs_f64()
+                        );
+                    }
+                }
+            });
+        }
+    });
+    let n = done.load(Ordering::Relaxed);
+    let secs = start.elapsed().as_secs_f64();
+    eprintln!(
+        "{target}: {n} generated executions (+{} corpus/regression files) in {secs:.0} s \
+         ({:.0}/s) on {threads} threads",
+        corpus.len() + regressions.len(),
+        n as f64 / secs
+    );
+    (n, failures.into_inner().unwrap())
+}
+
+/// The long campaign (see the module doc); ignored by `cargo test`.
+#[test]
+#[ignore]
+fn long() {
+    let execs = env_u64("LAYERED_FUZZ_EXECS", 1_000_000);
+    let cores = std::thread::available_parallelism().map_or(2, |n| n.get() as u64);
+    let threads = env_u64("LAYERED_FUZZ_THREADS", cores).max(1);
+    let seed = env_u64("LAYERED_FUZZ_SEED", 0xCA4_0001);
+    let secs = env_u64("LAYERED_FUZZ_SECS", u64::MAX / 4);
+    let which = std::env::var("LAYERED_FUZZ_TARGET").unwrap_or_default();
+    std::panic::set_hook(Box::new(|_| {}));
+    let mut bad = Vec::new();
+    for (name, body, align) in [
+        (
+            "descriptor",
+            common::descriptor as fn(&[u8]),
+            common::DESCRIPTOR_HEADER,
+        ),
+        ("stack", common::stack as fn(&[u8]), usize::MAX),
+    ] {
+        if !which.is_empty() && which != name {
+            continue;
+        }
+        let (_, f) = long_campaign(name, body, align, execs, threads, seed, secs);
+        bad.extend(f.into_iter().map(|m| format!("{name}: {m}")));
+    }
+    let _ = std::panic::take_hook();
+    assert!(bad.is_empty(), "findings:\n{}", bad.join("\n"));
 }
 
 /// Prints the decoded input named by `LAYERED_FUZZ_REPLAY` and runs it (both targets).

@@ -11,48 +11,162 @@ use layered::api;
 use layered::*;
 use std::f64::consts::PI;
 
+/// Total albedo (reflection + transmission) from `n` sample weights: mean, standard error.
+fn total_albedo(m: &LayeredMaterial, wi: [f32; 3], n: u64, seed: u64) -> (V3, V3) {
+    let s0 = common::seed(seed);
+    par_mean(n, |i| {
+        let s = api::sample(m, &point(), wi, s0.wrapping_add(i)).unwrap();
+        s.weight.map(f64::from)
+    })
+}
+
+/// Integral of eval |cos| over the sphere (the non-delta albedo), from `n` directions drawn
+/// from `q`.
+fn eval_albedo(m: &LayeredMaterial, wi: [f32; 3], q: &Proposal, n: u64, seed: u64) -> (V3, V3) {
+    let s0 = common::seed(seed);
+    par_mean(n, |i| {
+        let wo = q.sample(uniforms(s0, i));
+        let p = q.pdf(wo);
+        if !(p > 0.0) || wo[2] == 0.0 {
+            return [0.0; 3];
+        }
+        let (f, _) = api::eval(m, &point(), wi, wo, s0.wrapping_add(i), 1).unwrap();
+        f.map(|x| x as f64 * (wo[2] as f64).abs() / p)
+    })
+}
+
+/// White furnaces: nothing absorbs, interfaces are exactly smooth (a rough GGX interface
+/// loses the energy of its multiple microfacet bounces), so all light comes back: the
+/// sampled albedo is exactly 1 and, with the delta lobes taken out in closed form, so is the
+/// integral of eval. Chromatic sigma_t (0.3, 1, 3) exercises the weights of the chromatic
+/// free flight, which a grey medium leaves at 1.
+fn white_stack(sigma_t: [f32; 3]) -> LayeredMaterial {
+    material(&[
+        LayeredLayer::dielectric(1.5, 0.0),
+        LayeredLayer::medium(0.5, sigma_t, [1.0; 3], 0.5),
+        LayeredLayer::diffuse([1.0; 3]),
+    ])
+}
+
+fn white_slab(sigma_t: [f32; 3]) -> LayeredMaterial {
+    material(&[
+        LayeredLayer::dielectric(1.5, 0.0),
+        LayeredLayer::medium(0.5, sigma_t, [1.0; 3], 0.5),
+        LayeredLayer::dielectric(1.0, 0.0),
+    ])
+}
+
+const CHROMATIC: [f32; 3] = [0.3, 1.0, 3.0];
+
 #[test]
-fn white_furnace_coated_diffuse() {
-    // Non-absorbing, nearly smooth coat over a white Lambertian base: all light comes back.
-    let m = coated_diffuse(0.01, 1.0);
-    for theta in [0.0, 45.0, 75.0] {
-        let (r, t) = albedo(&m, dir(theta, 30.0), 40_000, 1);
-        let (rm, se) = (r.mean(), r.se());
-        assert_close(
-            &format!("albedo at {theta} deg"),
-            rm,
-            [1.0; 3],
-            se,
-            4.0,
-            0.01,
-        );
-        assert_eq!(t.mean(), [0.0; 3]);
+fn white_furnace_sampled_grey_and_chromatic() {
+    // Grey: every weight is exactly 1, so few samples suffice; chromatic weights vary (a
+    // per-sample relative deviation of about 1.3), hence 1.6M samples for 0.5%.
+    for (name, m, n, angles) in [
+        (
+            "coated diffuse",
+            coated_diffuse(0.0, 1.0),
+            20_000,
+            &[0.0, 45.0, 80.0][..],
+        ),
+        (
+            "grey medium",
+            white_stack([1.0; 3]),
+            20_000,
+            &[0.0, 45.0, 80.0],
+        ),
+        (
+            "chromatic medium",
+            white_stack(CHROMATIC),
+            1_600_000,
+            &[0.0, 70.0],
+        ),
+        (
+            "chromatic slab (R + T)",
+            white_slab(CHROMATIC),
+            1_600_000,
+            &[30.0],
+        ),
+    ] {
+        for &theta in angles {
+            let (r, se) = total_albedo(&m, dir(theta, 30.0), n, 1);
+            check(
+                &format!("white furnace, {name}, sampled, {theta} deg"),
+                r,
+                [1.0; 3],
+                se,
+                K,
+                1e-4,
+                AGAINST_CLOSED_FORM,
+            );
+        }
     }
 }
 
+/// Delta part of the albedo of `white_slab`: light that crosses the medium unscattered,
+/// reflected by the faces any number of times (both faces see the same Fresnel term).
+fn slab_delta(theta: f64, tau: f64) -> f64 {
+    let ci = theta.to_radians().cos();
+    let f = closed::fresnel_d(ci, 1.5);
+    let ct = (1.0 - (1.0 - ci * ci) / 2.25).sqrt();
+    let t = (-tau / ct).exp();
+    let r = f + (1.0 - f).powi(2) * f * t * t / (1.0 - f * f * t * t);
+    let tr = (1.0 - f).powi(2) * t / (1.0 - f * f * t * t);
+    r + tr
+}
+
 #[test]
-fn white_furnace_scattering_slab_reflect_plus_transmit() {
-    // Smooth-ish dielectric slab holding a dense non-absorbing medium, air on both sides.
-    let m = material(&[
-        LayeredLayer::dielectric(1.5, 0.01),
-        LayeredLayer::medium(1.0, [2.0, 2.0, 2.0], [1.0; 3], 0.5),
-        LayeredLayer::dielectric(1.0, 0.01),
-    ]);
-    for theta in [10.0, 60.0] {
-        let (r, t) = albedo(&m, dir(theta, 0.0), 40_000, 2);
-        let total: V3 = std::array::from_fn(|c| r.mean()[c] + t.mean()[c]);
-        let se: V3 = std::array::from_fn(|c| (r.se()[c].powi(2) + t.se()[c].powi(2)).sqrt());
-        assert!(
-            r.mean()[0] > 0.1 && t.mean()[0] > 0.1,
-            "both sides carry energy"
-        );
-        assert_close(
-            &format!("R + T at {theta} deg"),
-            total,
-            [1.0; 3],
+fn white_furnace_eval_grey_and_chromatic() {
+    let up = Proposal::default().cosine_up(1.0);
+    const N: u64 = 1_100_000;
+    // Only the top's mirror reflection is a delta lobe: the rest integrates to 1 - F.
+    // The chromatic medium's eval is about 3.5x noisier per path (variance) than the grey one.
+    for (name, m, theta, n) in [
+        ("grey medium", white_stack([1.0; 3]), 10.0, N),
+        ("chromatic medium", white_stack(CHROMATIC), 20.0, 4 * N),
+    ] {
+        let wi = dir(theta, 30.0);
+        let fr = closed::fresnel_d(wi[2] as f64, 1.5);
+        let (e, se) = eval_albedo(&m, wi, &up, n, 2);
+        check(
+            &format!("white furnace, {name}, eval, {theta} deg"),
+            e,
+            [1.0 - fr; 3],
             se,
-            4.0,
-            0.01,
+            K,
+            0.0,
+            AGAINST_CLOSED_FORM,
+        );
+    }
+}
+
+/// KNOWN BUG (reported with issue 15): eval misses light whose last scattering is followed
+/// by delta reflections inside a gap bounded by two exact smooth interfaces (here a medium
+/// vertex, a mirror reflection off the other face, then the exit through a smooth face):
+/// about 8-12% of the non-delta albedo of this slab, and half of the albedo of a smooth coat
+/// over a scattering medium over a smooth conductor (`tests/media.rs`). The sampled furnace
+/// above passes (the walk is right); eval has no connection that can reach those paths.
+#[test]
+#[ignore = "known bug: eval misses delta echoes between two smooth interfaces"]
+fn white_furnace_eval_smooth_slab() {
+    let both = Proposal::default().cosine_up(0.5).cosine_down(0.5);
+    for theta in [10.0, 60.0] {
+        let want = CHROMATIC.map(|s| 1.0 - slab_delta(theta, 0.5 * s as f64));
+        let (e, se) = eval_albedo(
+            &white_slab(CHROMATIC),
+            dir(theta, 30.0),
+            &both,
+            1_100_000,
+            3,
+        );
+        check(
+            &format!("white furnace, chromatic slab, eval, {theta} deg"),
+            e,
+            want,
+            se,
+            K,
+            0.0,
+            AGAINST_CLOSED_FORM,
         );
     }
 }
@@ -62,12 +176,22 @@ fn dense_white_medium_loses_no_energy_to_a_depth_cap() {
     // Optical depth 20 at albedo 1: paths need hundreds of bounces. A depth cap would lose
     // energy; Russian roulette must not.
     let m = material(&[
-        LayeredLayer::dielectric(1.5, 0.01),
+        LayeredLayer::dielectric(1.5, 0.0),
         LayeredLayer::medium(1.0, [20.0; 3], [1.0; 3], 0.0),
         LayeredLayer::diffuse([1.0; 3]),
     ]);
-    let (r, _) = albedo(&m, dir(30.0, 0.0), 20_000, 3);
-    assert_close("dense slab albedo", r.mean(), [1.0; 3], r.se(), 4.0, 0.015);
+    let (r, se) = total_albedo(&m, dir(30.0, 0.0), 20_000, 3);
+    // Every weight is 1 (nothing absorbs, Russian roulette never fires at throughput 1):
+    // the standard error is 0 and any lost path shows.
+    check(
+        "dense slab albedo",
+        r,
+        [1.0; 3],
+        se,
+        K,
+        1e-4,
+        AGAINST_CLOSED_FORM,
+    );
     let (_, stats) = api::eval(&m, &point(), dir(30.0, 0.0), dir(50.0, 120.0), 4, 2000).unwrap();
     assert_eq!(stats.cap_hits, 0);
     assert!(
@@ -79,23 +203,84 @@ fn dense_white_medium_loses_no_energy_to_a_depth_cap() {
 
 #[test]
 fn sample_matches_eval_coated_diffuse() {
-    sample_matches_eval("coated diffuse", &coated_diffuse(0.2, 0.8), dir(40.0, 10.0));
+    let wi = dir(40.0, 10.0);
+    let q = Proposal::default()
+        .cosine_up(0.6)
+        .lobe(0.4, proposal::mirror(wi), 0.4);
+    sample_matches_eval(
+        "coated diffuse",
+        &coated_diffuse(0.2, 0.8),
+        wi,
+        &q,
+        500_000,
+        500_000,
+    );
 }
 
 #[test]
 fn sample_matches_eval_coated_conductor() {
-    sample_matches_eval("coated conductor", &coated_conductor(), dir(30.0, 200.0));
+    let wi = dir(30.0, 200.0);
+    let q = Proposal::default()
+        .cosine_up(0.3)
+        .lobe(0.7, proposal::mirror(wi), 0.3);
+    sample_matches_eval(
+        "coated conductor",
+        &coated_conductor(),
+        wi,
+        &q,
+        400_000,
+        600_000,
+    );
 }
 
 #[test]
 fn sample_matches_eval_three_interfaces() {
-    sample_matches_eval("three interfaces", &three_interfaces(), dir(55.0, 80.0));
+    let wi = dir(55.0, 80.0);
+    let q = Proposal::default()
+        .cosine_up(0.7)
+        .lobe(0.3, proposal::mirror(wi), 0.4);
+    sample_matches_eval(
+        "three interfaces",
+        &three_interfaces(),
+        wi,
+        &q,
+        1_600_000,
+        800_000,
+    );
 }
 
 #[test]
 fn sample_matches_eval_transmissive_slab_both_sides() {
-    sample_matches_eval("slab from above", &transmissive_slab(), dir(35.0, 0.0));
-    sample_matches_eval("slab from below", &transmissive_slab(), [0.3, -0.2, -0.9]);
+    let wi = dir(35.0, 0.0);
+    let q = Proposal::default()
+        .cosine_up(0.3)
+        .cosine_down(0.3)
+        .lobe(0.1, proposal::mirror(wi), 0.4)
+        .lobe(0.2, proposal::refracted(wi, 1.5), 0.15)
+        .lobe(0.1, proposal::refracted(wi, 1.5), 0.05);
+    sample_matches_eval(
+        "slab from above",
+        &transmissive_slab(),
+        wi,
+        &q,
+        400_000,
+        1_600_000,
+    );
+    let wi = [0.3, -0.2, -0.9];
+    let q = Proposal::default()
+        .cosine_up(0.3)
+        .cosine_down(0.3)
+        .lobe(0.1, proposal::mirror(wi), 0.4)
+        .lobe(0.2, proposal::refracted(wi, 1.0 / 1.5), 0.2)
+        .lobe(0.1, proposal::refracted(wi, 1.0 / 1.5), 0.07);
+    sample_matches_eval(
+        "slab from below",
+        &transmissive_slab(),
+        wi,
+        &q,
+        400_000,
+        2_400_000,
+    );
 }
 
 /// Integral of layered_pdf over the sphere, jittered-stratified on a fine (cos theta, phi) grid

@@ -165,13 +165,21 @@ fn sample_matches_eval_with_a_smooth_middle_interface() {
         LayeredLayer::medium(0.3, [2.0, 1.0, 0.5], [0.9; 3], 0.5),
         LayeredLayer::diffuse([0.6; 3]),
     ]);
-    sample_matches_eval("smooth middle", &m, dir(40.0, 30.0));
+    let wi = dir(40.0, 30.0);
+    let q = Proposal::default()
+        .cosine_up(0.7)
+        .lobe(0.3, proposal::mirror(wi), 0.4);
+    sample_matches_eval("smooth middle", &m, wi, &q, 1_500_000, 1_500_000);
     let top = material(&[
         LayeredLayer::dielectric(1.5, 0.0),
         LayeredLayer::medium(0.5, [1.0; 3], [0.9; 3], 0.2),
         LayeredLayer::conductor([0.2, 0.92, 1.1], [3.91, 2.45, 2.14], 0.1),
     ]);
-    sample_matches_eval("smooth top", &top, dir(25.0, 300.0));
+    let wi = dir(25.0, 300.0);
+    let q = Proposal::default()
+        .cosine_up(0.4)
+        .lobe(0.6, proposal::mirror(wi), 0.3);
+    sample_matches_eval("smooth top", &top, wi, &q, 800_000, 1_000_000);
 }
 
 #[test]

@@ -1,6 +1,14 @@
 //! Shared helpers for the physics tests: materials, Monte Carlo means with standard errors,
-//! direction helpers.
+//! direction helpers; `stats` (seeds, tolerances, sensitivity, chi-square), `proposal` (the
+//! tests' own direction sampler), `closed` (closed forms written independently of the library).
 #![allow(dead_code, clippy::needless_range_loop)]
+
+pub mod closed;
+pub mod proposal;
+pub mod stats;
+
+pub use proposal::Proposal;
+pub use stats::*;
 
 use layered::api;
 use layered::*;
@@ -46,6 +54,25 @@ impl Acc {
             self.s2[c] += x * x;
         }
     }
+    pub fn add_f64(&mut self, v: V3) {
+        self.n += 1.0;
+        for c in 0..3 {
+            self.s[c] += v[c];
+            self.s2[c] += v[c] * v[c];
+        }
+    }
+    pub fn merge(&self, o: &Acc) -> Acc {
+        Acc {
+            n: self.n + o.n,
+            s: std::array::from_fn(|c| self.s[c] + o.s[c]),
+            s2: std::array::from_fn(|c| self.s2[c] + o.s2[c]),
+        }
+    }
+    /// Relative standard deviation of one sample, per channel.
+    pub fn rel_sd(&self) -> V3 {
+        let (m, e) = (self.mean(), self.se());
+        std::array::from_fn(|c| e[c] * self.n.sqrt() / m[c].abs())
+    }
     pub fn add_scaled(&mut self, v: [f32; 3], k: f64) {
         self.add([
             (v[0] as f64 * k) as f32,
@@ -69,12 +96,13 @@ impl Acc {
 
 /// Mean of `n` one-path evaluations of f(wi, wo), with its standard error.
 pub fn eval_mean(m: &LayeredMaterial, wi: [f32; 3], wo: [f32; 3], n: u32, seed: u64) -> (V3, V3) {
-    let (f, s) = api::eval(m, &point(), wi, wo, seed, n).expect("eval failed");
+    let (f, s) = api::eval(m, &point(), wi, wo, stats::seed(seed), n).expect("eval failed");
     (f.map(|x| x as f64), s.std_error.map(|x| x as f64))
 }
 
 /// Directional albedo from `layered_sample` weights: (reflection, transmission) accumulators.
 pub fn albedo(m: &LayeredMaterial, wi: [f32; 3], n: u64, seed: u64) -> (Acc, Acc) {
+    let seed = stats::seed(seed);
     let (mut r, mut t) = (Acc::default(), Acc::default());
     for i in 0..n {
         let s = api::sample(
@@ -147,9 +175,27 @@ pub fn transmissive_slab() -> LayeredMaterial {
     ])
 }
 
-/// Bins of the sphere in (cos theta, phi) for the histogram test.
-const NT: usize = 6;
+/// Mean of `n` one-path evaluations on all cores (one call per path, seeds `seed(s0) + i`).
+pub fn par_eval(m: &LayeredMaterial, wi: [f32; 3], wo: [f32; 3], n: u64, s0: u64) -> (V3, V3) {
+    let s0 = stats::seed(s0);
+    par_mean(n, |i| {
+        let (f, _) = api::eval(m, &point(), wi, wo, s0.wrapping_add(i), 1).expect("eval");
+        f.map(f64::from)
+    })
+}
+
+/// Uniforms for sample `i` of a test's own sampler.
+pub fn uniforms(s0: u64, i: u64) -> [f64; 3] {
+    let mut r = layered::rng::Sampler::new(s0 ^ i.wrapping_mul(0xD134_2543_DE82_EF95));
+    let u = r.next3();
+    u.map(f64::from)
+}
+
+/// Bins of the sphere for the sample-against-eval test: `NT` bands of cos theta per
+/// hemisphere, `NP` sectors of phi.
+const NT: usize = 3;
 const NP: usize = 4;
+pub const NBINS: usize = 2 * NT * NP;
 
 pub fn bin_of(w: [f32; 3]) -> usize {
     let ct = (w[2] as f64).clamp(-1.0, 1.0);
@@ -159,56 +205,76 @@ pub fn bin_of(w: [f32; 3]) -> usize {
     it * NP + ip
 }
 
-pub fn sample_matches_eval(name: &str, m: &LayeredMaterial, wi: [f32; 3]) {
-    let nbins = 2 * NT * NP;
-    // Weighted histogram of layered_sample.
-    let ns = 200_000u64;
-    let mut h = vec![Acc::default(); nbins];
-    for i in 0..ns {
-        let s = api::sample(m, &point(), wi, 77_000_000 + i).unwrap();
-        // Delta lobes are not part of eval.
-        let b = if s.flags != 0 && s.flags & LAYERED_SAMPLE_DELTA == 0 {
-            Some(bin_of(s.wo))
-        } else {
-            None
-        };
-        for (k, acc) in h.iter_mut().enumerate() {
-            acc.add(if Some(k) == b { s.weight } else { [0.0; 3] });
+/// `layered_sample` against `layered_eval`: the weighted histogram of `ns` samples (delta
+/// lobes left out, as eval leaves them out) against the integral of eval |cos| over each bin
+/// from `ne` directions of `proposal`. The totals (the non-delta albedo) must agree within
+/// 4.5 se and the check must detect a 1% bias; the bins must pass a chi-square at 4.5 sigma
+/// (the median bin's detectable bias is reported). Returns the two totals.
+pub fn sample_matches_eval(
+    name: &str,
+    m: &LayeredMaterial,
+    wi: [f32; 3],
+    proposal: &Proposal,
+    ns: u64,
+    ne: u64,
+) -> (Acc, Acc) {
+    let s0 = stats::seed(77_000_000);
+    let hs = par_binned(ns, NBINS, |i| {
+        let s = api::sample(m, &point(), wi, s0.wrapping_add(i)).unwrap();
+        (s.flags & (LAYERED_SAMPLE_REFLECTION | LAYERED_SAMPLE_TRANSMISSION) != 0
+            && s.flags & LAYERED_SAMPLE_DELTA == 0)
+            .then(|| (bin_of(s.wo), s.weight.map(f64::from)))
+    });
+    let e0 = stats::seed(5_000_000);
+    let he = par_binned(ne, NBINS, |i| {
+        let wo = proposal.sample(uniforms(e0, i));
+        let p = proposal.pdf(wo);
+        if !(p > 0.0) || wo[2] == 0.0 {
+            return None;
         }
-    }
-    // Integral of eval * |cos| over each bin, by uniform sampling inside the bin.
-    let per_bin = 4000u64;
-    let mut rng = layered::rng::Sampler::new(99);
-    for k in 0..nbins {
-        let (it, ip) = (k / NP, k % NP);
-        let (c0, c1) = (
-            -1.0 + 2.0 * it as f64 / (2 * NT) as f64,
-            -1.0 + 2.0 * (it + 1) as f64 / (2 * NT) as f64,
-        );
-        let (p0, p1) = (
-            2.0 * PI * ip as f64 / NP as f64,
-            2.0 * PI * (ip + 1) as f64 / NP as f64,
-        );
-        let area = (c1 - c0) * (p1 - p0);
-        let mut acc = Acc::default();
-        for j in 0..per_bin {
-            let u = rng.next2();
-            let ct = c0 + (c1 - c0) * u[0] as f64;
-            let phi = p0 + (p1 - p0) * u[1] as f64;
-            let st = (1.0 - ct * ct).max(0.0).sqrt();
-            let wo = [(st * phi.cos()) as f32, (st * phi.sin()) as f32, ct as f32];
-            let (f, _) =
-                api::eval(m, &point(), wi, wo, 5_000_000 + k as u64 * per_bin + j, 1).unwrap();
-            acc.add_scaled(f, area * ct.abs());
+        let (f, _) = api::eval(m, &point(), wi, wo, e0.wrapping_add(i), 1).unwrap();
+        let k = (wo[2] as f64).abs() / p;
+        Some((bin_of(wo), f.map(|x| x as f64 * k)))
+    });
+    eprintln!(
+        "{name}: sample total {:.4?} rel sd {:.3?}; eval total {:.4?} rel sd {:.3?}",
+        hs.total.mean(),
+        hs.total.rel_sd(),
+        he.total.mean(),
+        he.total.rel_sd()
+    );
+    check_pair(
+        &format!("{name}: non-delta albedo, sample vs eval"),
+        (hs.total.mean(), hs.total.se()),
+        (he.total.mean(), he.total.se()),
+        K,
+        AGAINST_ESTIMATOR,
+    );
+    for c in 0..3 {
+        let (x2, dof, worst, z) = chi2(&hs, &he, c);
+        if dof == 0 {
+            continue;
         }
-        let se: V3 = std::array::from_fn(|c| (h[k].se()[c].powi(2) + acc.se()[c].powi(2)).sqrt());
-        assert_close(
-            &format!("{name}: bin {k} (theta {it}, phi {ip})"),
-            h[k].mean(),
-            acc.mean(),
-            se,
-            4.5,
-            2e-4,
+        let limit = chi2_quantile(dof as f64, K);
+        // The chi-square as a z-score (Wilson-Hilferty), for the report.
+        let a = 2.0 / (9.0 * dof as f64);
+        let zc = ((x2 / dof as f64).cbrt() - 1.0 + a) / a.sqrt();
+        let mut det: Vec<f64> = (0..NBINS)
+            .filter(|&k| he.mean(k)[c] > 1e-3 * he.total.mean()[c])
+            .map(|k| {
+                let se = (hs.se(k)[c].powi(2) + he.se(k)[c].powi(2)).sqrt();
+                detectable(K, se, 0.0, he.mean(k)[c])
+            })
+            .collect();
+        det.sort_by(f64::total_cmp);
+        let median = det.get(det.len() / 2).copied().unwrap_or(f64::INFINITY);
+        report(&format!("{name}: chi-square channel {c}"), zc, median);
+        assert!(
+            x2 <= limit,
+            "{name}: channel {c}: chi-square {x2:.1} over {dof} bins > {limit:.1}; worst bin              {worst}: sample {:.4e} vs eval {:.4e} (z {z:.1})",
+            hs.mean(worst)[c],
+            he.mean(worst)[c]
         );
     }
+    (hs.total, he.total)
 }

@@ -13,7 +13,7 @@ use std::f64::consts::PI;
 
 /// Total albedo (reflection + transmission) from `n` sample weights: mean, standard error.
 fn total_albedo(m: &LayeredMaterial, wi: [f32; 3], n: u64, seed: u64) -> (V3, V3) {
-    let s0 = common::seed(seed);
+    let s0 = common::stream(seed);
     par_mean(n, |i| {
         let s = api::sample(m, &point(), wi, s0.wrapping_add(i)).unwrap();
         s.weight.map(f64::from)
@@ -23,7 +23,7 @@ fn total_albedo(m: &LayeredMaterial, wi: [f32; 3], n: u64, seed: u64) -> (V3, V3
 /// Integral of eval |cos| over the sphere (the non-delta albedo), from `n` directions drawn
 /// from `q`.
 fn eval_albedo(m: &LayeredMaterial, wi: [f32; 3], q: &Proposal, n: u64, seed: u64) -> (V3, V3) {
-    let s0 = common::seed(seed);
+    let s0 = common::stream(seed);
     par_mean(n, |i| {
         let wo = q.sample(uniforms(s0, i));
         let p = q.pdf(wo);
@@ -283,27 +283,36 @@ fn sample_matches_eval_transmissive_slab_both_sides() {
     );
 }
 
-/// Integral of layered_pdf over the sphere, jittered-stratified on a fine (cos theta, phi) grid
-/// (unbiased even for lobes narrower than a cell).
-fn pdf_integral(m: &LayeredMaterial, wi: [f32; 3]) -> f64 {
-    let (nt, np) = (2000usize, 1000usize);
-    let mut rng = layered::rng::Sampler::new(17);
-    let mut sum = 0.0;
-    for i in 0..nt {
-        for j in 0..np {
-            let u = rng.next2();
-            let ct = -1.0 + 2.0 * (i as f64 + u[0] as f64) / nt as f64;
-            let st = (1.0 - ct * ct).max(0.0).sqrt();
-            let phi = 2.0 * PI * (j as f64 + u[1] as f64) / np as f64;
-            let wo = [(st * phi.cos()) as f32, (st * phi.sin()) as f32, ct as f32];
-            sum += api::pdf(m, &point(), wi, wo, 0).unwrap() as f64;
-        }
-    }
-    sum * 4.0 * PI / (nt * np) as f64
+/// Integral of layered_pdf over the sphere by the midpoint rule on an `nt` x `np` grid in
+/// (theta, phi): deterministic, so no seed to depend on (a jittered grid in (cos theta, phi)
+/// of the same size scattered by 5e-3 for a narrow lobe at grazing incidence; the midpoint
+/// rule in theta also resolves lobes at the pole).
+fn pdf_integral(m: &LayeredMaterial, wi: [f32; 3], nt: usize, np: usize) -> f64 {
+    use rayon::prelude::*;
+    let sum: f64 = (0..nt)
+        .into_par_iter()
+        .map(|i| {
+            let theta = PI * (i as f64 + 0.5) / nt as f64;
+            let (st, ct) = theta.sin_cos();
+            st * (0..np)
+                .map(|j| {
+                    let phi = 2.0 * PI * (j as f64 + 0.5) / np as f64;
+                    let wo = [(st * phi.cos()) as f32, (st * phi.sin()) as f32, ct as f32];
+                    api::pdf(m, &point(), wi, wo, 0).unwrap() as f64
+                })
+                .sum::<f64>()
+        })
+        .collect::<Vec<_>>()
+        .iter()
+        .sum();
+    sum * 2.0 * PI * PI / (nt * np) as f64
 }
 
 #[test]
 fn pdf_integrates_to_one() {
+    // The mixture is normalised exactly; the integrals measured on this grid deviate by at
+    // most 1.7e-4 (at 80 deg, lobes cut by the horizon), so 5e-4 sees a 0.05% error (it
+    // allowed 5% before).
     let cases = [
         ("coated diffuse", coated_diffuse(0.1, 0.8)),
         ("smooth coated diffuse", coated_diffuse(0.02, 0.8)),
@@ -313,9 +322,9 @@ fn pdf_integrates_to_one() {
     ];
     for (name, m) in &cases {
         for theta in [0.0, 50.0, 80.0] {
-            let i = pdf_integral(m, dir(theta, 15.0));
+            let i = pdf_integral(m, dir(theta, 15.0), 1000, 2000);
             assert!(
-                (i - 1.0).abs() < 0.05,
+                (i - 1.0).abs() < 5e-4,
                 "{name} at {theta} deg: pdf integrates to {i}"
             );
         }
@@ -346,22 +355,31 @@ fn pdf_positive_where_f_positive() {
     }
 }
 
+/// Reciprocity sees only a bias that differs between f(a, b) and f(b, a) (not one that
+/// scales both), at 1% of f.
 #[test]
 fn reflection_is_reciprocal() {
     let pairs = [
         (dir(20.0, 0.0), dir(60.0, 140.0)),
         (dir(70.0, 30.0), dir(10.0, 250.0)),
     ];
-    for (name, m) in [
-        ("coated diffuse", coated_diffuse(0.15, 0.8)),
-        ("coated conductor", coated_conductor()),
-        ("three interfaces", three_interfaces()),
+    for (name, m, n) in [
+        ("coated diffuse", coated_diffuse(0.15, 0.8), 200_000),
+        ("coated conductor", coated_conductor(), 600_000),
+        ("three interfaces", three_interfaces(), 500_000),
     ] {
         for (k, (a, b)) in pairs.iter().enumerate() {
-            let (f1, e1) = eval_mean(&m, *a, *b, 100_000, 10 + k as u64);
-            let (f2, e2) = eval_mean(&m, *b, *a, 100_000, 20 + k as u64);
-            let se: V3 = std::array::from_fn(|c| (e1[c] * e1[c] + e2[c] * e2[c]).sqrt());
-            assert_close(&format!("{name} pair {k}"), f1, f2, se, 4.0, 1e-5);
+            // Eval is noisier with wo the more grazing direction: three times the paths.
+            let (na, nb) = if a[2] < b[2] { (n, 3 * n) } else { (3 * n, n) };
+            let ab = par_eval(&m, *a, *b, na, 10 + k as u64);
+            let ba = par_eval(&m, *b, *a, nb, 20 + k as u64);
+            check_pair(
+                &format!("reciprocity, {name}, pair {k}"),
+                ab,
+                ba,
+                K,
+                AGAINST_ESTIMATOR,
+            );
         }
     }
 }
@@ -372,12 +390,11 @@ fn transmission_obeys_its_reciprocity_rule() {
     let m = transmissive_slab();
     let a = dir(30.0, 10.0);
     let b = [0.2, -0.3, -0.85];
-    let (f1, e1) = eval_mean(&m, a, b, 150_000, 30);
-    let (f2, e2) = eval_mean(&m, b, a, 150_000, 31);
-    let s1 = f1.map(|x| x / (1.5 * 1.5));
-    let se: V3 = std::array::from_fn(|c| ((e1[c] / 2.25).powi(2) + e2[c] * e2[c]).sqrt());
-    assert!(f1[0] > 0.0 && f2[0] > 0.0);
-    assert_close("BTDF reciprocity", s1, f2, se, 4.0, 1e-6);
+    let (f1, e1) = par_eval(&m, a, b, 900_000, 30);
+    let ba = par_eval(&m, b, a, 900_000, 31);
+    assert!(f1[0] > 0.0 && ba.0[0] > 0.0);
+    let scaled = (f1.map(|x| x / 2.25), e1.map(|x| x / 2.25));
+    check_pair("BTDF reciprocity", scaled, ba, K, AGAINST_ESTIMATOR);
 }
 
 #[test]
@@ -393,82 +410,95 @@ fn deep_stack_agrees_with_itself_written_with_null_interfaces() {
         a.extend([d, med(0.4)]);
         b.extend([d, med(0.2), LayeredLayer::null(), med(0.2)]);
     }
-    a.push(LayeredLayer::diffuse([0.9, 0.5, 0.2]));
-    b.push(LayeredLayer::diffuse([0.9, 0.5, 0.2]));
+    a.push(LayeredLayer::diffuse([0.9, 0.7, 0.5]));
+    b.push(LayeredLayer::diffuse([0.9, 0.7, 0.5]));
     let (ma, mb) = (material(&a), material(&b));
     assert!(mb.num_layers > 20);
     let (wi, wo) = (dir(25.0, 0.0), dir(45.0, 170.0));
-    let (fa, ea) = eval_mean(&ma, wi, wo, 60_000, 40);
-    let (fb, eb) = eval_mean(&mb, wi, wo, 60_000, 41);
-    let se: V3 = std::array::from_fn(|c| (ea[c] * ea[c] + eb[c] * eb[c]).sqrt());
-    assert_close("deep stack vs null-split", fa, fb, se, 4.0, 1e-6);
+    let fa = par_eval(&ma, wi, wo, 300_000, 40);
+    let fb = par_eval(&mb, wi, wo, 300_000, 41);
+    check_pair("deep stack vs null-split", fa, fb, K, AGAINST_ESTIMATOR);
     // The deepest layer matters: a black base changes the result (no silently ignored layers).
     let mut dark = a.clone();
     *dark.last_mut().unwrap() = LayeredLayer::diffuse([0.0; 3]);
-    let (fd, _) = eval_mean(&material(&dark), wi, wo, 60_000, 42);
+    let (fd, _) = par_eval(&material(&dark), wi, wo, 60_000, 42);
     assert!(
-        fa[0] > fd[0] + 10.0 * ea[0],
+        fa.0[0] > fd[0] + 10.0 * fa.1[0],
         "base albedo must change f: {} vs {}",
-        fa[0],
+        fa.0[0],
         fd[0]
     );
     // Two estimators on the deep stack: sample() albedo vs the integral of eval.
-    let (r, _) = albedo(&ma, wi, 60_000, 43);
-    let mut acc = Acc::default();
-    let mut rng = layered::rng::Sampler::new(44);
-    for k in 0..60_000u64 {
-        let u = rng.next2();
-        let ct = u[0] as f64;
-        let phi = 2.0 * PI * u[1] as f64;
-        let st = (1.0 - ct * ct).sqrt();
-        let wo = [(st * phi.cos()) as f32, (st * phi.sin()) as f32, ct as f32];
-        let (f, _) = api::eval(&ma, &point(), wi, wo, 900_000 + k, 1).unwrap();
-        acc.add_scaled(f, 2.0 * PI * ct);
-    }
-    let se: V3 = std::array::from_fn(|c| (r.se()[c].powi(2) + acc.se()[c].powi(2)).sqrt());
-    assert_close(
+    let r = total_albedo(&ma, wi, 1_800_000, 43);
+    let e = eval_albedo(&ma, wi, &Proposal::default().cosine_up(1.0), 800_000, 44);
+    check_pair(
         "deep stack albedo: sample vs eval",
-        r.mean(),
-        acc.mean(),
-        se,
-        4.0,
-        1e-4,
+        r,
+        e,
+        K,
+        AGAINST_ESTIMATOR,
     );
+}
+
+/// The chromatic test material: sigma_t per channel or grey.
+fn chromatic_layers(s: [f32; 3]) -> LayeredMaterial {
+    material(&[
+        LayeredLayer::dielectric(1.5, 0.2),
+        LayeredLayer::medium(1.0, s, [0.95; 3], 0.3),
+        LayeredLayer::diffuse([0.9; 3]),
+    ])
 }
 
 #[test]
 fn chromatic_sigma_t_is_unbiased() {
     // RGB sigma_t = (0.3, 1, 3) must give, per channel, what grey media give.
-    let layers = |s: [f32; 3]| {
-        material(&[
-            LayeredLayer::dielectric(1.5, 0.2),
-            LayeredLayer::medium(1.0, s, [0.8; 3], 0.3),
-            LayeredLayer::diffuse([0.7; 3]),
-        ])
-    };
-    let rgb = layers([0.3, 1.0, 3.0]);
+    let rgb = chromatic_layers(CHROMATIC);
     let (wi, wo) = (dir(30.0, 0.0), dir(50.0, 150.0));
-    let (f, e) = eval_mean(&rgb, wi, wo, 100_000, 50);
-    let (r, _) = albedo(&rgb, wi, 100_000, 51);
-    for (c, s) in [0.3f32, 1.0, 3.0].into_iter().enumerate() {
-        let grey = layers([s; 3]);
-        let (fg, eg) = eval_mean(&grey, wi, wo, 100_000, 52 + c as u64);
-        let d = (f[c] - fg[c]).abs();
-        let tol = 4.0 * (e[c] * e[c] + eg[c] * eg[c]).sqrt();
-        assert!(
-            d <= tol,
-            "eval channel {c}: rgb {} vs grey {} (tol {tol})",
-            f[c],
-            fg[c]
-        );
-        let (rg, _) = albedo(&grey, wi, 100_000, 60 + c as u64);
-        let d = (r.mean()[c] - rg.mean()[c]).abs();
-        let tol = 4.0 * (r.se()[c].powi(2) + rg.se()[0].powi(2)).sqrt();
-        assert!(
-            d <= tol,
-            "albedo channel {c}: rgb {} vs grey {} (tol {tol})",
-            r.mean()[c],
-            rg.mean()[c]
-        );
+    let f = par_eval(&rgb, wi, wo, 800_000, 50);
+    let r = total_albedo(&rgb, wi, 1_500_000, 51);
+    let (mut fg, mut rg) = (([0.0; 3], [0.0; 3]), ([0.0; 3], [0.0; 3]));
+    for (c, s) in CHROMATIC.into_iter().enumerate() {
+        let grey = chromatic_layers([s; 3]);
+        let e = par_eval(&grey, wi, wo, 400_000, 52 + c as u64);
+        let a = total_albedo(&grey, wi, 750_000, 60 + c as u64);
+        (fg.0[c], fg.1[c], rg.0[c], rg.1[c]) = (e.0[c], e.1[c], a.0[c], a.1[c]);
+    }
+    check_pair(
+        "chromatic eval vs grey, per channel",
+        f,
+        fg,
+        K,
+        AGAINST_ESTIMATOR,
+    );
+    check_pair(
+        "chromatic albedo vs grey, per channel",
+        r,
+        rg,
+        K,
+        AGAINST_ESTIMATOR,
+    );
+    // Variance budget: per path, each channel of the chromatic medium may be at most 4x as
+    // noisy (variance) as the grey medium of that channel's sigma_t. Measured: eval 1.5-2.4x,
+    // sample 1.3-2.7x (the mixture density over channels costs variance where the channels'
+    // free paths differ); a free flight that ignored the throughput or sampled one fixed
+    // channel would be far above.
+    const BUDGET: f64 = 4.0;
+    for (what, rgb, n_rgb, grey, n_grey) in [
+        ("eval", f.1, 800_000.0, fg.1, 400_000.0),
+        ("sample", r.1, 1_500_000.0, rg.1, 750_000.0),
+    ] {
+        for c in 0..3 {
+            let ratio = (rgb[c].powi(2) * n_rgb) / (grey[c].powi(2) * n_grey);
+            report(
+                &format!("chromatic {what} variance ratio, channel {c}"),
+                ratio,
+                0.0,
+            );
+            assert!(
+                ratio <= BUDGET,
+                "chromatic {what}, channel {c}: variance per path {ratio:.2}x the grey medium's \
+                 (budget {BUDGET}x)"
+            );
+        }
     }
 }

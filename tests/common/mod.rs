@@ -177,7 +177,7 @@ pub fn transmissive_slab() -> LayeredMaterial {
 
 /// Mean of `n` one-path evaluations on all cores (one call per path, seeds `seed(s0) + i`).
 pub fn par_eval(m: &LayeredMaterial, wi: [f32; 3], wo: [f32; 3], n: u64, s0: u64) -> (V3, V3) {
-    let s0 = stats::seed(s0);
+    let s0 = stats::stream(s0);
     par_mean(n, |i| {
         let (f, _) = api::eval(m, &point(), wi, wo, s0.wrapping_add(i), 1).expect("eval");
         f.map(f64::from)
@@ -218,14 +218,14 @@ pub fn sample_matches_eval(
     ns: u64,
     ne: u64,
 ) -> (Acc, Acc) {
-    let s0 = stats::seed(77_000_000);
+    let s0 = stats::stream(77_000_000);
     let hs = par_binned(ns, NBINS, |i| {
         let s = api::sample(m, &point(), wi, s0.wrapping_add(i)).unwrap();
         (s.flags & (LAYERED_SAMPLE_REFLECTION | LAYERED_SAMPLE_TRANSMISSION) != 0
             && s.flags & LAYERED_SAMPLE_DELTA == 0)
             .then(|| (bin_of(s.wo), s.weight.map(f64::from)))
     });
-    let e0 = stats::seed(5_000_000);
+    let e0 = stats::stream(5_000_000);
     let he = par_binned(ne, NBINS, |i| {
         let wo = proposal.sample(uniforms(e0, i));
         let p = proposal.pdf(wo);

@@ -32,6 +32,12 @@ pub fn seed(s: u64) -> u64 {
     s.wrapping_add(seed_offset().wrapping_mul(0x9E37_79B9_7F4A_7C15))
 }
 
+/// The first call seed of the stream of nominal seed `s` (calls use `stream(s) + i`): far
+/// apart for nearby `s`, so that two estimates never share the calls' seeds.
+pub fn stream(s: u64) -> u64 {
+    seed(s).wrapping_mul(0xA24B_AED4_963E_E407)
+}
+
 /// The smallest relative bias a check at `k` standard errors detects with `n` samples of
 /// relative standard deviation `rel_sd` (per sample): `k rel_sd / sqrt(n)`.
 pub fn detectable_bias(rel_sd: f64, n: f64, k: f64) -> f64 {
@@ -107,6 +113,12 @@ pub fn check(what: &str, got: V3, want: V3, se: V3, k: f64, abs: f64, target: f6
 /// `check` for two estimates with their own standard errors (relative to `b`).
 pub fn check_pair(what: &str, a: (V3, V3), b: (V3, V3), k: f64, target: f64) {
     let se: V3 = std::array::from_fn(|c| (a.1[c].powi(2) + b.1[c].powi(2)).sqrt());
+    if std::env::var_os("LAYERED_TEST_VERBOSE").is_some() {
+        eprintln!(
+            "{what}: {:.4?} +- {:.6?} vs {:.4?} +- {:.6?}",
+            a.0, a.1, b.0, b.1
+        );
+    }
     check(what, a.0, b.0, se, k, 0.0, target);
 }
 

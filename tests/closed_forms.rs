@@ -228,14 +228,345 @@ fn smooth_coat_over_lambertian_matches_closed_form() {
         let fi = fresnel(wi[2] as f64, C(eta, 0.0));
         let fo = fresnel(wo[2] as f64, C(eta, 0.0));
         let want = (1.0 - fi) * (1.0 - fo) * rho / (PI * eta * eta * (1.0 - rho * rbar));
-        let (f, se) = eval_mean(&m, wi, wo, 200_000, 3);
-        assert_close(
-            "smooth coat over Lambertian",
+        let (f, se) = par_eval(&m, wi, wo, 700_000, 3);
+        check(
+            &format!("coat of alpha 0.001 over Lambertian {wi:?} -> {wo:?}"),
             f,
             [want; 3],
             se,
-            4.0,
-            0.005 * want,
+            K,
+            0.0,
+            AGAINST_CLOSED_FORM,
         );
     }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Anisotropic GGX (alpha_u != alpha_v), written independently in `common::closed::Aniso`.
+
+fn aniso_layer(mut l: LayeredLayer, au: f32, av: f32) -> LayeredLayer {
+    l.alpha_u = LayeredParam::constant(au);
+    l.alpha_v = LayeredParam::constant(av);
+    l
+}
+
+const CU: ([f32; 3], [f32; 3]) = ([0.2, 0.92, 1.1], [3.91, 2.45, 2.14]);
+
+/// Direction pairs at azimuths off the axes, so that both roughnesses and their cross terms
+/// matter.
+fn aniso_pairs() -> [([f32; 3], [f32; 3]); 4] {
+    [
+        (dir(30.0, 20.0), dir(45.0, 230.0)),
+        (dir(60.0, 110.0), dir(20.0, 300.0)),
+        (dir(75.0, 45.0), dir(70.0, 200.0)),
+        (dir(10.0, 300.0), dir(50.0, 95.0)),
+    ]
+}
+
+#[test]
+fn anisotropic_conductor_is_the_closed_form() {
+    for (au, av) in [(0.1f32, 0.4f32), (0.4, 0.1), (0.05, 0.6)] {
+        let m = material(&[aniso_layer(
+            LayeredLayer::conductor(CU.0, CU.1, 0.1),
+            au,
+            av,
+        )]);
+        let g = closed::Aniso {
+            ax: au as f64,
+            ay: av as f64,
+        };
+        for (wi, wo) in aniso_pairs() {
+            let (f, _) = api::eval(&m, &point(), wi, wo, 1, 1).unwrap();
+            for c in 0..3 {
+                let want = g.reflection(closed::v(wi), closed::v(wo), |x| {
+                    closed::fresnel(x, closed::C(CU.0[c] as f64, CU.1[c] as f64))
+                });
+                assert!(
+                    (f[c] as f64 - want).abs() <= 2e-4 * want,
+                    "alpha ({au}, {av}) {wi:?} -> {wo:?} channel {c}: {} vs {want}",
+                    f[c]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn anisotropic_dielectric_is_the_closed_form() {
+    let (au, av) = (0.35f32, 0.08f32);
+    let m = material(&[aniso_layer(LayeredLayer::dielectric(1.5, 0.1), au, av)]);
+    let g = closed::Aniso {
+        ax: au as f64,
+        ay: av as f64,
+    };
+    let mut transmitted = 0;
+    for (wi, wo) in aniso_pairs() {
+        let (f, _) = api::eval(&m, &point(), wi, wo, 1, 1).unwrap();
+        let want = g.reflection(closed::v(wi), closed::v(wo), |x| closed::fresnel_d(x, 1.5));
+        assert!(
+            (f[0] as f64 - want).abs() <= 2e-4 * want,
+            "reflection {wi:?} -> {wo:?}: {} vs {want}",
+            f[0]
+        );
+        // Transmission to the mirror of wo below the surface.
+        let wt = [wo[0], wo[1], -wo[2]];
+        let (f, _) = api::eval(&m, &point(), wi, wt, 1, 1).unwrap();
+        let want = g.transmission(closed::v(wi), closed::v(wt), 1.5);
+        assert!(
+            (f[0] as f64 - want).abs() <= 2e-4 * want,
+            "transmission {wi:?} -> {wt:?}: {} vs {want}",
+            f[0]
+        );
+        transmitted += (want > 0.0) as usize;
+    }
+    assert!(transmitted >= 2, "too few transmission pairs");
+}
+
+/// Midpoint grid over the sphere in (theta, phi): (direction, solid angle) of each cell.
+fn sphere_grid(nt: usize, np: usize) -> Vec<([f32; 3], f64)> {
+    let mut v = Vec::with_capacity(nt * np);
+    for i in 0..nt {
+        let t = PI * (i as f64 + 0.5) / nt as f64;
+        let w = PI / nt as f64 * 2.0 * PI / np as f64 * t.sin();
+        for j in 0..np {
+            let p = 2.0 * PI * (j as f64 + 0.5) / np as f64;
+            let d = [
+                (t.sin() * p.cos()) as f32,
+                (t.sin() * p.sin()) as f32,
+                t.cos() as f32,
+            ];
+            v.push((d, w));
+        }
+    }
+    v
+}
+
+/// Coarse bins of the sphere for the sampling-distribution test: 12 in theta, 12 in phi.
+fn coarse_bin(w: [f32; 3]) -> usize {
+    let t = (w[2] as f64).clamp(-1.0, 1.0).acos();
+    let p = (w[1] as f64).atan2(w[0] as f64).rem_euclid(2.0 * PI);
+    let it = ((t / PI * 12.0) as usize).min(11);
+    let ip = ((p / (2.0 * PI) * 12.0) as usize).min(11);
+    it * 12 + ip
+}
+
+/// A single interface's sampling, exactly: (1) `pdf` is the visible-normal density written
+/// independently, (2) the directions `sample` draws follow `pdf` (a chi-square of the counts
+/// in 144 bins, with the probability of no sample as one more bin), (3) the mean weight is the
+/// quadrature of f |cos| over the sphere within 0.5%.
+fn sampling_follows_pdf(name: &str, m: &LayeredMaterial, wi: [f32; 3], g: closed::Aniso) {
+    let grid = sphere_grid(600, 1200);
+    let nb = 145;
+    let (mut prob, mut albedo) = (vec![0.0f64; nb], [0.0f64; 3]);
+    let wid = closed::v(wi);
+    for (k, (wo, dw)) in grid.iter().enumerate() {
+        let p = api::pdf(m, &point(), wi, *wo, 0).unwrap() as f64;
+        if k % 97 == 0 && wo[2] > 0.05 {
+            // (1) the reflection density D_vis(h) / (4 wi.h), D_vis = G1(wi) (wi.h) D(h) / wi.z
+            // (times F for a dielectric, which also transmits).
+            let w = closed::v(*wo);
+            let h = closed::normalize([wid[0] + w[0], wid[1] + w[1], wid[2] + w[2]]);
+            let ih = closed::dot(wid, h);
+            let g1 = 1.0 / (1.0 + g.lambda(wid));
+            let mut want = g1 * ih * g.d(h) / wid[2] / (4.0 * ih);
+            if name.contains("dielectric") {
+                want *= closed::fresnel_d(ih, 1.5);
+            }
+            assert!(
+                (p - want).abs() <= 1e-3 * want + 1e-6,
+                "{name}: pdf at {wo:?} is {p}, the visible-normal density {want}"
+            );
+        }
+        prob[coarse_bin(*wo)] += p * dw;
+        let (f, _) = api::eval(m, &point(), wi, *wo, 0, 1).unwrap();
+        for c in 0..3 {
+            albedo[c] += f[c] as f64 * (wo[2] as f64).abs() * dw;
+        }
+    }
+    let covered: f64 = prob.iter().sum();
+    assert!(covered <= 1.0 + 1e-3, "{name}: pdf integrates to {covered}");
+    prob[nb - 1] = (1.0 - covered).max(0.0);
+    let n = 400_000u64;
+    let s0 = common::stream(1);
+    let counts = par_binned(n, nb, |i| {
+        let s = api::sample(m, &point(), wi, s0.wrapping_add(i)).unwrap();
+        let b = if s.flags & (LAYERED_SAMPLE_REFLECTION | LAYERED_SAMPLE_TRANSMISSION) == 0 {
+            nb - 1
+        } else {
+            coarse_bin(s.wo)
+        };
+        Some((b, [1.0, s.weight[0] as f64, s.weight[2] as f64]))
+    });
+    // (2) Pearson's chi-square over bins expecting at least 20 samples.
+    let (mut x2, mut dof, mut worst) = (0.0, 0usize, (0usize, 0.0f64));
+    for b in 0..nb {
+        let e = prob[b] * n as f64;
+        if e >= 20.0 {
+            let o = counts.s[b][0];
+            let z = (o - e) / e.sqrt();
+            x2 += z * z;
+            dof += 1;
+            if z.abs() > worst.1.abs() {
+                worst = (b, z);
+            }
+        }
+    }
+    let limit = chi2_quantile(dof as f64 - 1.0, K);
+    report(
+        &format!("{name}: sampling chi-square"),
+        x2 / dof as f64,
+        0.0,
+    );
+    assert!(
+        x2 <= limit,
+        "{name}: sampled directions do not follow the pdf: chi-square {x2:.1} over {dof} bins \
+         > {limit:.1}; worst bin {} (z {:.1})",
+        worst.0,
+        worst.1
+    );
+    // (3) The mean weight (channels 0 and 2) against the quadrature of f |cos|.
+    let (mean, se) = (counts.total.mean(), counts.total.se());
+    check(
+        &format!("{name}: sampled albedo vs quadrature"),
+        [mean[1], mean[2], mean[2]],
+        [albedo[0], albedo[2], albedo[2]],
+        [se[1], se[2], se[2]],
+        K,
+        2e-4,
+        AGAINST_CLOSED_FORM,
+    );
+}
+
+#[test]
+fn anisotropic_sampling_follows_the_pdf() {
+    let (au, av) = (0.15f32, 0.45f32);
+    let g = closed::Aniso {
+        ax: au as f64,
+        ay: av as f64,
+    };
+    let conductor = material(&[aniso_layer(
+        LayeredLayer::conductor(CU.0, CU.1, 0.1),
+        au,
+        av,
+    )]);
+    let dielectric = material(&[aniso_layer(LayeredLayer::dielectric(1.5, 0.1), au, av)]);
+    for (wi, what) in [(dir(35.0, 60.0), "35 deg"), (dir(70.0, 150.0), "70 deg")] {
+        sampling_follows_pdf(&format!("anisotropic conductor, {what}"), &conductor, wi, g);
+        sampling_follows_pdf(
+            &format!("anisotropic dielectric, {what}"),
+            &dielectric,
+            wi,
+            g,
+        );
+    }
+}
+
+/// Rotating both directions by 90 degrees about the normal is the same as swapping alpha_u
+/// and alpha_v: exactly for a single interface, and within 1% for a layered anisotropic stack.
+#[test]
+fn rotated_anisotropy_swaps_the_roughnesses() {
+    let rot = |w: [f32; 3]| [-w[1], w[0], w[2]];
+    let stack = |(tu, tv): (f32, f32), (bu, bv): (f32, f32)| {
+        material(&[
+            aniso_layer(LayeredLayer::dielectric(1.5, 0.1), tu, tv),
+            LayeredLayer::medium(0.3, [0.5, 1.0, 2.0], [0.9; 3], 0.3),
+            aniso_layer(LayeredLayer::conductor(CU.0, CU.1, 0.1), bu, bv),
+        ])
+    };
+    let (au, av) = (0.1f32, 0.3f32);
+    for (wi, wo) in aniso_pairs() {
+        let a = material(&[aniso_layer(
+            LayeredLayer::conductor(CU.0, CU.1, 0.1),
+            au,
+            av,
+        )]);
+        let b = material(&[aniso_layer(
+            LayeredLayer::conductor(CU.0, CU.1, 0.1),
+            av,
+            au,
+        )]);
+        let (fa, _) = api::eval(&a, &point(), rot(wi), rot(wo), 1, 1).unwrap();
+        let (fb, _) = api::eval(&b, &point(), wi, wo, 1, 1).unwrap();
+        for c in 0..3 {
+            assert!(
+                (fa[c] - fb[c]).abs() <= 1e-5 * fb[c].max(1e-3),
+                "{fa:?} vs {fb:?}"
+            );
+        }
+    }
+    let (wi, wo) = (dir(40.0, 30.0), dir(35.0, 250.0));
+    let (top, base) = ((0.1, 0.3), (0.25, 0.05));
+    let swap = |(u, v): (f32, f32)| (v, u);
+    let ra = par_eval(&stack(top, base), rot(wi), rot(wo), 700_000, 1);
+    let rb = par_eval(&stack(swap(top), swap(base)), wi, wo, 700_000, 2);
+    check_pair("rotated anisotropic stack", ra, rb, K, AGAINST_ESTIMATOR);
+    // And the anisotropy is seen at all: without the rotation the two differ.
+    let rc = par_eval(&stack(top, base), wi, wo, 100_000, 3);
+    assert!(
+        (rc.0[0] - rb.0[0]).abs() > 10.0 * (rc.1[0] + rb.1[0]),
+        "the stack does not depend on the orientation: {:?} vs {:?}",
+        rc.0,
+        rb.0
+    );
+}
+
+/// A normal-mapped anisotropic interface: the micro-frame's tangent is the stack's x axis
+/// projected onto the tilted plane (the documented convention), so the anisotropy turns with
+/// the normal. Checked against the closed form evaluated in a frame built here.
+#[test]
+fn normal_mapped_anisotropic_conductor_is_the_closed_form() {
+    unsafe extern "C" fn tilted(
+        _: *mut std::ffi::c_void,
+        _: *const LayeredTextureQuery,
+        o: *mut f32,
+    ) {
+        let (t, p) = (25f32.to_radians(), 60f32.to_radians());
+        *o = t.sin() * p.cos();
+        *o.add(1) = t.sin() * p.sin();
+        *o.add(2) = t.cos();
+        *o.add(3) = 0.0;
+    }
+    let (au, av) = (0.1f32, 0.4f32);
+    let mut m = material(&[aniso_layer(
+        LayeredLayer::conductor(CU.0, CU.1, 0.1),
+        au,
+        av,
+    )]);
+    m.texture_fn = Some(tilted);
+    m.layers[0].normal_map = 0;
+    let (t, p) = (25f64.to_radians(), 60f64.to_radians());
+    let n = [t.sin() * p.cos(), t.sin() * p.sin(), t.cos()];
+    let tx = closed::normalize([1.0 - n[0] * n[0], -n[0] * n[1], -n[0] * n[2]]);
+    let bx = [
+        n[1] * tx[2] - n[2] * tx[1],
+        n[2] * tx[0] - n[0] * tx[2],
+        n[0] * tx[1] - n[1] * tx[0],
+    ];
+    let local = |w: [f64; 3]| [closed::dot(w, tx), closed::dot(w, bx), closed::dot(w, n)];
+    let g = closed::Aniso {
+        ax: au as f64,
+        ay: av as f64,
+    };
+    let mut checked = 0;
+    for (wi, wo) in aniso_pairs() {
+        let (li, lo) = (local(closed::v(wi)), local(closed::v(wo)));
+        if li[2] <= 0.0 || lo[2] <= 0.0 {
+            continue;
+        }
+        let (f, _) = api::eval(&m, &point(), wi, wo, 1, 1).unwrap();
+        for c in 0..3 {
+            // eval returns f |cos| in the micro-frame over |cos wo| in the stack frame.
+            let want = g.reflection(li, lo, |x| {
+                closed::fresnel(x, closed::C(CU.0[c] as f64, CU.1[c] as f64))
+            }) * lo[2]
+                / closed::v(wo)[2];
+            assert!(
+                (f[c] as f64 - want).abs() <= 5e-4 * want,
+                "{wi:?} -> {wo:?} channel {c}: {} vs {want}",
+                f[c]
+            );
+        }
+        checked += 1;
+    }
+    assert!(checked >= 3);
 }

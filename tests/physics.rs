@@ -11,30 +11,6 @@ use layered::api;
 use layered::*;
 use std::f64::consts::PI;
 
-/// Total albedo (reflection + transmission) from `n` sample weights: mean, standard error.
-fn total_albedo(m: &LayeredMaterial, wi: [f32; 3], n: u64, seed: u64) -> (V3, V3) {
-    let s0 = common::stream(seed);
-    par_mean(n, |i| {
-        let s = api::sample(m, &point(), wi, s0.wrapping_add(i)).unwrap();
-        s.weight.map(f64::from)
-    })
-}
-
-/// Integral of eval |cos| over the sphere (the non-delta albedo), from `n` directions drawn
-/// from `q`.
-fn eval_albedo(m: &LayeredMaterial, wi: [f32; 3], q: &Proposal, n: u64, seed: u64) -> (V3, V3) {
-    let s0 = common::stream(seed);
-    par_mean(n, |i| {
-        let wo = q.sample(uniforms(s0, i));
-        let p = q.pdf(wo);
-        if !(p > 0.0) || wo[2] == 0.0 {
-            return [0.0; 3];
-        }
-        let (f, _) = api::eval(m, &point(), wi, wo, s0.wrapping_add(i), 1).unwrap();
-        f.map(|x| x as f64 * (wo[2] as f64).abs() / p)
-    })
-}
-
 /// White furnaces: nothing absorbs, interfaces are exactly smooth (a rough GGX interface
 /// loses the energy of its multiple microfacet bounces), so all light comes back: the
 /// sampled albedo is exactly 1 and, with the delta lobes taken out in closed form, so is the

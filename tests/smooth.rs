@@ -41,8 +41,16 @@ fn smooth_coat_over_lambertian_matches_closed_form_exactly_smooth() {
     ] {
         let want = (1.0 - fresnel(wi[2] as f64, eta)) * (1.0 - fresnel(wo[2] as f64, eta)) * rho
             / (PI * eta * eta * (1.0 - rho * rbar));
-        let (f, se) = eval_mean(&m, wi, wo, 100_000, 3);
-        assert_close("smooth coat", f, [want; 3], se, 4.0, 1e-3 * want);
+        let (f, se) = par_eval(&m, wi, wo, 700_000, 3);
+        check(
+            &format!("smooth coat over Lambertian {wi:?} -> {wo:?}"),
+            f,
+            [want; 3],
+            se,
+            K,
+            0.0,
+            AGAINST_CLOSED_FORM,
+        );
     }
     // The top reflection is a delta lobe: sample reports it, eval and pdf leave it out.
     let wi = dir(40.0, 0.0);
@@ -76,8 +84,9 @@ fn smooth_conductor_under_smooth_coat_samples_the_mirror_chain() {
     ]);
     let wi = dir(35.0, 60.0);
     let mut acc = Acc::default();
-    for s in 0..20_000 {
-        let x = api::sample(&m, &point(), wi, s).unwrap();
+    let s0 = common::stream(6);
+    for s in 0..200_000 {
+        let x = api::sample(&m, &point(), wi, s0.wrapping_add(s)).unwrap();
         if x.flags == 0 {
             acc.add([0.0; 3]);
             continue;
@@ -97,7 +106,15 @@ fn smooth_conductor_under_smooth_coat_samples_the_mirror_chain() {
         let rc = conductor_fresnel(ct, ceta[c] as f64 / eta, ck[c] as f64 / eta);
         want[c] = f + (1.0 - f).powi(2) * rc / (1.0 - f * rc);
     }
-    assert_close("mirror chain", acc.mean(), want, acc.se(), 4.0, 1e-4);
+    check(
+        "mirror chain",
+        acc.mean(),
+        want,
+        acc.se(),
+        K,
+        1e-4,
+        AGAINST_CLOSED_FORM,
+    );
     let (fv, _) = api::eval(&m, &point(), wi, dir(20.0, 10.0), 1, 100).unwrap();
     assert_eq!(fv, [0.0; 3], "a fully smooth stack has no non-delta part");
 }
@@ -190,10 +207,17 @@ fn smooth_slab_conserves_energy_reflect_plus_transmit() {
         LayeredLayer::dielectric(1.0, 0.0),
     ]);
     for theta in [0.0, 50.0, 80.0] {
-        let (r, t) = albedo(&m, dir(theta, 0.0), 40_000, 5);
-        let total: V3 = std::array::from_fn(|c| r.mean()[c] + t.mean()[c]);
-        let se: V3 = std::array::from_fn(|c| (r.se()[c].powi(2) + t.se()[c].powi(2)).sqrt());
-        assert_close(&format!("R + T at {theta}"), total, [1.0; 3], se, 4.0, 1e-3);
+        let (total, se) = total_albedo(&m, dir(theta, 0.0), 40_000, 5);
+        // Every weight is 1: any lost or doubled path shows.
+        check(
+            &format!("smooth slab R + T at {theta}"),
+            total,
+            [1.0; 3],
+            se,
+            K,
+            1e-4,
+            AGAINST_CLOSED_FORM,
+        );
     }
 }
 
@@ -225,7 +249,7 @@ fn two_sided_flag_mirrors_opaque_stacks() {
 /// eval through the unreduced stack (null interfaces kept, empty media kept, no closed form).
 fn eval_unreduced(m: &LayeredMaterial, wi: [f32; 3], wo: [f32; 3], n: u32, seed: u64) -> (V3, V3) {
     let s = stack::resolve_with(m, &point(), Reduce::Nothing, &mut |_| {}).unwrap();
-    let mut rng = layered::rng::Sampler::new(seed);
+    let mut rng = layered::rng::Sampler::new(common::stream(seed));
     let norm = |w: [f32; 3]| glam::Vec3::from_array(w).normalize();
     let (f, e, _, _) = layered::estimator::eval(&s, norm(wi), norm(wo), n, &mut rng);
     (
@@ -267,11 +291,10 @@ fn reductions_are_exact() {
     ];
     let (wi, wo) = (dir(35.0, 0.0), dir(55.0, 160.0));
     for (name, m) in &cases {
-        let (fr, er) = eval_mean(m, wi, wo, 80_000, 90);
-        let (fu, eu) = eval_unreduced(m, wi, wo, 80_000, 91);
-        let se: V3 = std::array::from_fn(|c| (er[c] * er[c] + eu[c] * eu[c]).sqrt());
-        assert_close(name, fr, fu, se, 4.0, 1e-4 * fr[0]);
-        assert!(fr[0] > 0.0);
+        let reduced = par_eval(m, wi, wo, 300_000, 90);
+        let unreduced = eval_unreduced(m, wi, wo, 300_000, 91);
+        check_pair(name, reduced, unreduced, K, AGAINST_ESTIMATOR);
+        assert!(reduced.0[0] > 0.0);
     }
     // The reduced stacks really are smaller.
     let s = stack::resolve(&cases[0].1, &point()).unwrap();

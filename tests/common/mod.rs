@@ -184,6 +184,30 @@ pub fn par_eval(m: &LayeredMaterial, wi: [f32; 3], wo: [f32; 3], n: u64, s0: u64
     })
 }
 
+/// Total albedo (reflection + transmission) from `n` sample weights: mean, standard error.
+pub fn total_albedo(m: &LayeredMaterial, wi: [f32; 3], n: u64, seed: u64) -> (V3, V3) {
+    let s0 = stats::stream(seed);
+    par_mean(n, |i| {
+        let s = api::sample(m, &point(), wi, s0.wrapping_add(i)).unwrap();
+        s.weight.map(f64::from)
+    })
+}
+
+/// Integral of eval |cos| over the sphere (the non-delta albedo), from `n` directions drawn
+/// from `q`.
+pub fn eval_albedo(m: &LayeredMaterial, wi: [f32; 3], q: &Proposal, n: u64, seed: u64) -> (V3, V3) {
+    let s0 = stats::stream(seed);
+    par_mean(n, |i| {
+        let wo = q.sample(uniforms(s0, i));
+        let p = q.pdf(wo);
+        if !(p > 0.0) || wo[2] == 0.0 {
+            return [0.0; 3];
+        }
+        let (f, _) = api::eval(m, &point(), wi, wo, s0.wrapping_add(i), 1).unwrap();
+        f.map(|x| x as f64 * (wo[2] as f64).abs() / p)
+    })
+}
+
 /// Uniforms for sample `i` of a test's own sampler.
 pub fn uniforms(s0: u64, i: u64) -> [f64; 3] {
     let mut r = layered::rng::Sampler::new(s0 ^ i.wrapping_mul(0xD134_2543_DE82_EF95));

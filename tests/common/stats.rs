@@ -91,8 +91,9 @@ pub fn check(what: &str, got: V3, want: V3, se: V3, k: f64, abs: f64, target: f6
     report(what, zmax, dmax);
     for c in 0..3 {
         let d = (got[c] - want[c]).abs();
+        // 1e-6 relative: f32 rounding between two exact evaluations.
         assert!(
-            d <= k * se[c] + abs,
+            d <= k * se[c] + abs + 1e-6 * want[c].abs(),
             "{what}: channel {c}: {:.6e} vs {:.6e} differ by {d:.3e} = {:.2} se \
              (tolerance {k} se {:.3e} + {abs:.1e})",
             got[c],

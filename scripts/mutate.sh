@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# Mutation testing of the physics tests: applies each patch of tests/mutations/ (or the
+# patches named on the command line) alone to a scratch copy of the working tree, runs the
+# physics test binaries there, and prints which tests caught it. Not part of scripts/test.sh
+# (each mutant rebuilds the library and the tests: minutes per mutant on 2 cores).
+#
+#   scripts/mutate.sh                          # every mutant
+#   scripts/mutate.sh tests/mutations/ggx-*.patch
+#
+# Environment: LAYERED_MUTANT_DIR (scratch folder, default target/mutants),
+# LAYERED_MUTANT_TESTS (test binaries, default below). Results go to stdout and to
+# $LAYERED_MUTANT_DIR/results.txt; each mutant's log to $LAYERED_MUTANT_DIR/<name>.log.
+# A patch that no longer applies (the code it mutates changed) is reported as
+# "DOES NOT APPLY" and skipped: refresh it against the current source.
+set -uo pipefail
+cd "$(dirname "$0")/.."
+root=$PWD
+scratch=${LAYERED_MUTANT_DIR:-$root/target/mutants}
+tests=${LAYERED_MUTANT_TESTS:-"physics closed_forms smooth bidirectional mis media stability"}
+if [ $# -gt 0 ]; then patches=("$@"); else patches=(tests/mutations/*.patch); fi
+mkdir -p "$scratch"
+results=$scratch/results.txt
+: >"$results"
+say() { echo "$*" | tee -a "$results"; }
+test_args=()
+for t in $tests; do test_args+=(--test "$t"); done
+
+for p in "${patches[@]}"; do
+    name=$(basename "$p" .patch)
+    copy=$scratch/src
+    rm -rf "$copy"
+    mkdir -p "$copy"
+    # The working tree as it is (tracked files, with their uncommitted changes).
+    git ls-files -z | tar --null -T - -cf - | tar -xf - -C "$copy"
+    if ! (cd "$copy" && git apply --check "$root/$p" 2>/dev/null); then
+        say "$name: DOES NOT APPLY (refresh the patch against the current source)"
+        continue
+    fi
+    (cd "$copy" && git apply "$root/$p")
+    log=$scratch/$name.log
+    start=$(date +%s)
+    (cd "$copy" && CARGO_TARGET_DIR=$scratch/target nice cargo test --no-fail-fast \
+        "${test_args[@]}" >"$log" 2>&1)
+    rc=$?
+    secs=$(( $(date +%s) - start ))
+    if grep -q "^error\(\[E[0-9]*\]\)\?:" "$log" && ! grep -q "^test result" "$log"; then
+        say "$name: DOES NOT BUILD (${secs} s) -- see $log"
+        continue
+    fi
+    # "test NAME ... FAILED" lines, prefixed with the binary they ran in.
+    caught=$(awk '/Running tests\//{split($2,a,"/"); bin=a[2]; sub(/\.rs$/,"",bin)}
+                  / \.\.\. FAILED$/{print bin "::" $2}' "$log" | sort -u | tr '\n' ' ')
+    if [ -n "$caught" ]; then
+        say "$name: caught (${secs} s) by $caught"
+    elif [ $rc -ne 0 ]; then
+        say "$name: caught (${secs} s) by a crash or build failure -- see $log"
+    else
+        say "$name: NOT CAUGHT (${secs} s)"
+    fi
+done
+echo "results in $results"

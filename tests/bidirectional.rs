@@ -12,88 +12,46 @@ fn with(mut m: LayeredMaterial, e: LayeredEstimator) -> LayeredMaterial {
     m
 }
 
+/// Near-specular pairs and a slab's reflection (the asymmetric pairs of every MIS combination
+/// are in `tests/mis.rs`), each sized to detect a 1% bias.
 #[test]
 fn bidirectional_agrees_with_unidirectional() {
-    let exposed = material(&[
-        LayeredLayer::null(),
-        LayeredLayer::medium(0.5, [1.0, 0.5, 2.0], [0.9, 0.8, 0.95], 0.4),
-        LayeredLayer::diffuse([0.5, 0.6, 0.7]),
-    ]);
     let weak = material(&[
         LayeredLayer::dielectric(1.5, 0.1),
         LayeredLayer::medium(0.5, [1.0; 3], [0.8; 3], 0.0),
         LayeredLayer::conductor([0.2, 0.92, 1.1], [3.91, 2.45, 2.14], 0.02),
     ]);
-    // A rough base under a medium: its reflected chain link often falls below the horizon,
-    // which must not change the MIS weights of the other strategies.
-    let rough_base = material(&[
-        LayeredLayer::dielectric(1.5, 0.2),
-        LayeredLayer::medium(0.5, [1.0; 3], [0.9; 3], 0.3),
-        LayeredLayer::conductor([0.2, 0.92, 1.1], [3.91, 2.45, 2.14], 0.3),
-    ]);
     let cases = [
-        (
-            "medium over rough conductor",
-            rough_base,
-            [0.3, 0.1, 0.9],
-            [-0.2, 0.3, 0.8],
-        ),
-        (
-            "coated diffuse",
-            coated_diffuse(0.2, 0.8),
-            dir(25.0, 0.0),
-            dir(40.0, 150.0),
-        ),
-        (
-            "coated conductor",
-            coated_conductor(),
-            dir(30.0, 0.0),
-            dir(35.0, 170.0),
-        ),
-        (
-            "three interfaces",
-            three_interfaces(),
-            dir(50.0, 20.0),
-            dir(20.0, 260.0),
-        ),
         (
             "slab reflection",
             transmissive_slab(),
             dir(30.0, 0.0),
             dir(45.0, 120.0),
+            1_600_000,
+            1_600_000,
         ),
         (
-            "slab transmission",
-            transmissive_slab(),
-            dir(30.0, 0.0),
-            [0.2, -0.3, -0.85],
-        ),
-        (
-            "slab from below",
-            transmissive_slab(),
-            [0.1, 0.2, -0.9],
-            dir(40.0, 300.0),
-        ),
-        ("exposed medium", exposed, dir(20.0, 40.0), dir(60.0, 200.0)),
-        (
-            "rough coat, medium, glossy conductor",
+            "rough coat, medium, glossy conductor, near-specular",
             weak,
             dir(20.0, 0.0),
             dir(22.0, 185.0),
+            700_000,
+            700_000,
+        ),
+        (
+            "coated conductor, near-specular",
+            coated_conductor(),
+            dir(30.0, 0.0),
+            dir(35.0, 170.0),
+            300_000,
+            300_000,
         ),
     ];
-    for (name, m, wi, wo) in cases {
-        let (fu, eu) = eval_mean(
-            &with(m, LayeredEstimator::Unidirectional),
-            wi,
-            wo,
-            100_000,
-            1,
-        );
-        let (fb, eb) = eval_mean(&with(m, LayeredEstimator::Bidirectional), wi, wo, 40_000, 2);
-        let se: V3 = std::array::from_fn(|c| (eu[c] * eu[c] + eb[c] * eb[c]).sqrt());
-        assert!(fu[0] > 0.0, "{name}: f = 0");
-        assert_close(name, fu, fb, se, 4.0, 1e-6);
+    for (name, m, wi, wo, nu, nb) in cases {
+        let u = par_eval(&with(m, LayeredEstimator::Unidirectional), wi, wo, nu, 1);
+        let b = par_eval(&with(m, LayeredEstimator::Bidirectional), wi, wo, nb, 2);
+        assert!(u.0[0] > 0.0, "{name}: f = 0");
+        check_pair(name, u, b, K, AGAINST_ESTIMATOR);
     }
 }
 
@@ -124,24 +82,19 @@ fn rough_base_under_a_medium_agrees_closely() {
         LayeredLayer::conductor([0.2, 0.92, 1.1], [3.91, 2.45, 2.14], 0.3),
     ]);
     let (wi, wo) = ([0.3, 0.1, 0.9], [-0.2, 0.3, 0.8]);
-    let (fu, eu) = eval_mean(
+    let u = par_eval(
         &with(m, LayeredEstimator::Unidirectional),
         wi,
         wo,
         400_000,
         3,
     );
-    let (fb, eb) = eval_mean(
+    let b = par_eval(
         &with(m, LayeredEstimator::Bidirectional),
         wi,
         wo,
         400_000,
         4,
     );
-    let se: V3 = std::array::from_fn(|c| (eu[c] * eu[c] + eb[c] * eb[c]).sqrt());
-    assert!(
-        se[0] < 0.003 * fu[0],
-        "not sensitive enough: se {se:?} for f {fu:?}"
-    );
-    assert_close("medium over rough conductor", fu, fb, se, 4.0, 1e-6);
+    check_pair("medium over rough conductor", u, b, K, AGAINST_ESTIMATOR);
 }

@@ -5,7 +5,7 @@
 //!   incidence angle to 89.9°, optical depth 1e-3..1e3, medium albedo to 0.999, 1..16
 //!   interfaces, normal-map tilt to 85° through a texture callback); the raw estimator output is
 //!   checked, before the C API maps such values to 0;
-//! - the two unbiased estimators (ours and GHZ18's bidirectional one) agree within 3σ per
+//! - the two unbiased estimators (ours and GHZ18's bidirectional one) agree within 4.5σ per
 //!   channel on every material of `bench/materials/` at one direction pair.
 //!
 //! The sweep stacks are the ones of `src/bin/layered-bench.rs` (`sweep_base`).
@@ -21,6 +21,8 @@ use layered::{
     LayeredEstimator, LayeredLayer, LayeredMaterial, LayeredShadingPoint, LayeredTextureQuery,
 };
 use rayon::prelude::*;
+
+mod common;
 
 const CU_ETA: [f32; 3] = [0.2, 0.924, 1.102];
 const CU_K: [f32; 3] = [3.912, 2.452, 2.142];
@@ -290,23 +292,34 @@ fn unbiased_estimators_agree_on_every_bench_material() {
             u.estimator = LayeredEstimator::Unidirectional as u32;
             let mut b = *m;
             b.estimator = LayeredEstimator::Bidirectional as u32;
-            let seed = (i as u64 + 1) << 40;
+            let seed = common::stream((i as u64 + 1) << 40);
             let (mu, su) = api_estimate(&u, wi, wo, seed, 200_000);
             let (mb, sb) = api_estimate(&b, wi, wo, seed + (1 << 32), 60_000);
+            // 4.5 sigma: 13 materials x 3 channels at 3 sigma failed about one seed in ten.
             let mut ok = true;
             let mut z = [0.0; 3];
+            let mut detect = 0.0f64;
             for c in 0..3 {
                 let d = (mu[c] - mb[c]).abs();
                 let s = (su[c] * su[c] + sb[c] * sb[c]).sqrt();
-                ok &= d <= 3.0 * s + 1e-6 + 1e-5 * mu[c].abs().max(mb[c].abs());
+                ok &= d <= common::K * s + 1e-6 + 1e-5 * mu[c].abs().max(mb[c].abs());
                 z[c] = if s > 0.0 { d / s } else { 0.0 };
+                if mb[c] > 1e-3 * mb.iter().fold(0.0f64, |a, b| a.max(*b)) {
+                    detect = detect.max(common::detectable(common::K, s, 1e-6, mb[c]));
+                }
             }
+            let zmax = z.iter().fold(0.0f64, |a, b| a.max(*b));
+            common::report(&format!("bench agreement, {name}"), zmax, detect);
+            // A broad agreement check at the bench's sample counts: the bias it detects per
+            // material is reported (0.6-6%, up to 28% in R for the red mug, where GHZ18 is
+            // noisy at the specular peak); tests/mis.rs holds the 1% agreement checks.
             let line = format!(
-                "{name}: ours {} ± {}, GHZ18 {} ± {}, z {z:.2?}",
+                "{name}: ours {} ± {}, GHZ18 {} ± {}, z {z:.2?}, detects {:.1}%",
                 e3(mu),
                 e3(su),
                 e3(mb),
-                e3(sb)
+                e3(sb),
+                100.0 * detect
             );
             if ok {
                 Ok(line)
@@ -318,7 +331,7 @@ fn unbiased_estimators_agree_on_every_bench_material() {
     let bad: Vec<&String> = rows.iter().filter_map(|r| r.as_ref().err()).collect();
     assert!(
         bad.is_empty(),
-        "{} of {} bench materials disagree beyond 3 sigma:\n{}",
+        "{} of {} bench materials disagree beyond 4.5 sigma:\n{}",
         bad.len(),
         rows.len(),
         bad.iter()

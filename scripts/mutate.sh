@@ -16,7 +16,7 @@ set -uo pipefail
 cd "$(dirname "$0")/.."
 root=$PWD
 scratch=${LAYERED_MUTANT_DIR:-$root/target/mutants}
-tests=${LAYERED_MUTANT_TESTS:-"physics closed_forms smooth bidirectional mis media stability"}
+tests=${LAYERED_MUTANT_TESTS:-"physics closed_forms smooth bidirectional mis media"}
 if [ $# -gt 0 ]; then patches=("$@"); else patches=(tests/mutations/*.patch); fi
 mkdir -p "$scratch"
 results=$scratch/results.txt

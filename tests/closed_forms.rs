@@ -533,7 +533,7 @@ fn normal_mapped_anisotropic_conductor_is_the_closed_form() {
         av,
     )]);
     m.texture_fn = Some(tilted);
-    m.layers[0].normal_map = 0;
+    m.layers[0].normal_map = 1;
     let (t, p) = (25f64.to_radians(), 60f64.to_radians());
     let n = [t.sin() * p.cos(), t.sin() * p.sin(), t.cos()];
     let tx = closed::normalize([1.0 - n[0] * n[0], -n[0] * n[1], -n[0] * n[2]]);

@@ -51,7 +51,7 @@ echo "results.sh: reference renders (2 x ${ref_t} s, unidirectional, ${w}x${h})"
     >"$img/ref_a.log" 2>&1 || true
 "$pt" --estimator unidirectional --time "$ref_t" --seed 2002 --out "$img/ref_b" "${scene[@]}" \
     >"$img/ref_b.log" 2>&1 || true
-for e in unidirectional bidirectional approximate; do
+for e in unidirectional bidirectional random_walk approximate; do
     echo "results.sh: equal-time render, $e (${t} s)" >&2
     # Exit status 2 (library calls failed) is recorded in the log and reported on the page.
     "$pt" --estimator "$e" --time "$t" --seed 7 --out "$img/$e" --reference "$img/ref_a.pfm" \

@@ -5,8 +5,8 @@
 //!   incidence angle to 89.9°, optical depth 1e-3..1e3, medium albedo to 0.999, 1..16
 //!   interfaces, normal-map tilt to 85° through a texture callback); the raw estimator output is
 //!   checked, before the C API maps such values to 0;
-//! - the two unbiased estimators (ours and GHZ18's bidirectional one) agree within 3σ per
-//!   channel on every material of `bench/materials/` at one direction pair.
+//! - the unbiased estimators (ours, GHZ18's bidirectional one and pbrt-v4's random walk) agree
+//!   within 3σ per channel on every material of `bench/materials/` at one direction pair.
 //!
 //! The sweep stacks are the ones of `src/bin/layered-bench.rs` (`sweep_base`).
 
@@ -290,23 +290,32 @@ fn unbiased_estimators_agree_on_every_bench_material() {
             u.estimator = LayeredEstimator::Unidirectional as u32;
             let mut b = *m;
             b.estimator = LayeredEstimator::Bidirectional as u32;
+            let mut w = *m;
+            w.estimator = LayeredEstimator::RandomWalk as u32;
             let seed = (i as u64 + 1) << 40;
             let (mu, su) = api_estimate(&u, wi, wo, seed, 200_000);
             let (mb, sb) = api_estimate(&b, wi, wo, seed + (1 << 32), 60_000);
+            let (mw, sw) = api_estimate(&w, wi, wo, seed + (2 << 32), 200_000);
             let mut ok = true;
-            let mut z = [0.0; 3];
-            for c in 0..3 {
-                let d = (mu[c] - mb[c]).abs();
-                let s = (su[c] * su[c] + sb[c] * sb[c]).sqrt();
-                ok &= d <= 3.0 * s + 1e-6 + 1e-5 * mu[c].abs().max(mb[c].abs());
-                z[c] = if s > 0.0 { d / s } else { 0.0 };
+            let mut z = [[0.0; 3]; 2];
+            for (k, (m2, s2)) in [(mb, sb), (mw, sw)].into_iter().enumerate() {
+                for c in 0..3 {
+                    let d = (mu[c] - m2[c]).abs();
+                    let s = (su[c] * su[c] + s2[c] * s2[c]).sqrt();
+                    ok &= d <= 3.0 * s + 1e-6 + 1e-5 * mu[c].abs().max(m2[c].abs());
+                    z[k][c] = if s > 0.0 { d / s } else { 0.0 };
+                }
             }
             let line = format!(
-                "{name}: ours {} ± {}, GHZ18 {} ± {}, z {z:.2?}",
+                "{name}: ours {} ± {}, GHZ18 {} ± {} (z {:.2?}), random walk {} ± {} (z {:.2?})",
                 e3(mu),
                 e3(su),
                 e3(mb),
-                e3(sb)
+                e3(sb),
+                z[0],
+                e3(mw),
+                e3(sw),
+                z[1]
             );
             if ok {
                 Ok(line)

@@ -7,9 +7,10 @@
 //! For every material of `bench/materials/*.json` and every direction pair of
 //! `bench/directions.json` it
 //!
-//! 1. computes a converged reference from long runs of both unbiased estimators
-//!    (unidirectional = ours, bidirectional = GHZ18) and checks that they agree within 3σ per
-//!    channel (failures are flagged loudly, on stderr and in the page);
+//! 1. computes a converged reference from long runs of the three unbiased estimators
+//!    (unidirectional = ours; the baselines bidirectional = GHZ18 and random walk = pbrt-v4's
+//!    LayeredBxDF) and checks that each baseline agrees with ours within 3σ per channel
+//!    (failures are flagged loudly, on stderr and in the page);
 //! 2. measures relative RMSE against time for each estimator at increasing sample counts (one
 //!    `layered_eval_ex` call of N paths, repeated over independent seeds), on this one thread,
 //!    and the approximate estimator's time and bias;
@@ -48,14 +49,21 @@ use plotters::prelude::*;
 
 // ------------------------------------------------------------------------------------ setup
 
-const ESTIMATORS: [(LayeredEstimator, &str); 3] = [
+const ESTIMATORS: [(LayeredEstimator, &str); 4] = [
     (LayeredEstimator::Unidirectional, "unidirectional"),
     (LayeredEstimator::Bidirectional, "bidirectional"),
+    (LayeredEstimator::RandomWalk, "random_walk"),
     (LayeredEstimator::Approximate, "approximate"),
 ];
 const UNI: usize = 0;
 const BI: usize = 1;
-const APPROX: usize = 2;
+const RW: usize = 2;
+const APPROX: usize = 3;
+/// The unbiased (Monte Carlo) estimators, and the baselines ours is compared against.
+const MC: [usize; 3] = [UNI, BI, RW];
+const BASELINES: [usize; 2] = [BI, RW];
+/// Short names of the estimators in tables.
+const SHORT: [&str; 4] = ["ours", "GHZ18", "RW", "approx."];
 
 /// Knobs of one run.
 #[derive(Clone, Debug)]
@@ -544,16 +552,16 @@ fn approx_run(m: &LayeredMaterial, pair: &Pair, secs: f64) -> Result<Approx, Lay
 struct Case {
     material: String,
     pair: Pair,
-    /// Long runs per estimator (uni, bi); None when the estimator failed.
-    long: [Option<Stats>; 2],
+    /// Long runs per Monte Carlo estimator (uni, bi, rw); None when the estimator failed.
+    long: [Option<Stats>; 3],
     /// Status of a failed estimator, per estimator.
-    failed: [Option<LayeredStatus>; 3],
+    failed: [Option<LayeredStatus>; 4],
     reference: [f64; 3],
     reference_se: [f64; 3],
-    /// |uni - bi| / sqrt(se_u^2 + se_b^2) per channel.
-    z: Option<[f64; 3]>,
+    /// Per baseline b: |uni - b| / sqrt(se_u^2 + se_b^2) per channel (None at UNI).
+    z: [Option<[f64; 3]>; 3],
     agree: Option<bool>,
-    curves: [Vec<CurvePoint>; 2],
+    curves: [Vec<CurvePoint>; 3],
     approx: Option<Approx>,
 }
 
@@ -564,9 +572,9 @@ impl Case {
         let t = s.secs_per_sample();
         Some(s.var().map(|v| 1.0 / (v * t)))
     }
-    /// Ours over GHZ18 per channel (inf when ours has zero variance and theirs does not).
-    fn eff_ratio(&self) -> Option<[f64; 3]> {
-        let (u, b) = (self.long[UNI].as_ref()?, self.long[BI].as_ref()?);
+    /// Ours over baseline `e` per channel (inf when ours has zero variance and theirs does not).
+    fn eff_ratio(&self, e: usize) -> Option<[f64; 3]> {
+        let (u, b) = (self.long[UNI].as_ref()?, self.long[e].as_ref()?);
         let (vu, vb) = (u.var(), b.var());
         let (tu, tb) = (u.secs_per_sample(), b.secs_per_sample());
         Some(std::array::from_fn(|c| {
@@ -577,8 +585,22 @@ impl Case {
             }
         }))
     }
-    fn cost_ratio(&self) -> Option<f64> {
-        Some(self.long[BI].as_ref()?.secs_per_sample() / self.long[UNI].as_ref()?.secs_per_sample())
+    /// Ours over the better baseline per channel (the issue-9 target: at least 1 everywhere).
+    fn eff_ratio_best(&self) -> Option<[f64; 3]> {
+        let r: Vec<[f64; 3]> = BASELINES
+            .iter()
+            .filter_map(|&e| self.eff_ratio(e))
+            .collect();
+        if r.len() < BASELINES.len() {
+            return None;
+        }
+        Some(std::array::from_fn(|c| {
+            r.iter().map(|x| x[c]).fold(f64::INFINITY, f64::min)
+        }))
+    }
+    /// CPU time per path of baseline `e` over ours.
+    fn cost_ratio(&self, e: usize) -> Option<f64> {
+        Some(self.long[e].as_ref()?.secs_per_sample() / self.long[UNI].as_ref()?.secs_per_sample())
     }
     fn approx_bias(&self) -> Option<f64> {
         self.approx
@@ -607,6 +629,27 @@ fn agreement(u: &Stats, b: &Stats) -> ([f64; 3], bool) {
     (z, ok)
 }
 
+/// Inverse-variance combination of runs per channel (a run with zero variance, i.e. exact,
+/// wins outright): the reference and its standard error.
+fn combine(runs: &[&Stats]) -> ([f64; 3], [f64; 3]) {
+    let (mut r, mut se) = ([0.0; 3], [0.0; 3]);
+    for c in 0..3 {
+        let exact = runs.iter().find(|s| s.se()[c] == 0.0);
+        let w: Vec<f64> = runs.iter().map(|s| 1.0 / s.se()[c].powi(2)).collect();
+        let sum: f64 = w.iter().sum();
+        if let Some(s) = exact {
+            r[c] = s.mean[c];
+        } else if sum.is_finite() && sum > 0.0 {
+            r[c] = runs.iter().zip(&w).map(|(s, w)| w * s.mean[c]).sum::<f64>() / sum;
+            se[c] = (1.0 / sum).sqrt();
+        } else if let Some(s) = runs.first() {
+            r[c] = s.mean[c];
+            se[c] = s.se()[c];
+        }
+    }
+    (r, se)
+}
+
 fn run_material(cfg: &Config, mat: &Material, pairs: &[Pair], seed_base: u64) -> Vec<Case> {
     let ms: Vec<LayeredMaterial> = ESTIMATORS
         .iter()
@@ -618,16 +661,16 @@ fn run_material(cfg: &Config, mat: &Material, pairs: &[Pair], seed_base: u64) ->
         let mut case = Case {
             material: mat.name.clone(),
             pair: pair.clone(),
-            long: [None, None],
-            failed: [None; 3],
+            long: [None, None, None],
+            failed: [None; 4],
             reference: [0.0; 3],
             reference_se: [0.0; 3],
-            z: None,
+            z: [None; 3],
             agree: None,
-            curves: [Vec::new(), Vec::new()],
+            curves: [Vec::new(), Vec::new(), Vec::new()],
             approx: None,
         };
-        for e in [UNI, BI] {
+        for e in MC {
             let seed = seed_base + ((pi as u64) << 40) + ((e as u64) << 36);
             match available(&ms[e], pair).and_then(|_| {
                 long_run(
@@ -644,46 +687,36 @@ fn run_material(cfg: &Config, mat: &Material, pairs: &[Pair], seed_base: u64) ->
                 Err(st) => case.failed[e] = Some(st),
             }
         }
-        // Reference: inverse-variance combination of the two long runs, per channel.
-        match (&case.long[UNI], &case.long[BI]) {
-            (Some(u), Some(b)) => {
-                let (su, sb) = (u.se(), b.se());
-                for c in 0..3 {
-                    let (wu, wb) = (1.0 / su[c].powi(2), 1.0 / sb[c].powi(2));
-                    if su[c] == 0.0 || sb[c] == 0.0 || !(wu + wb).is_finite() {
-                        case.reference[c] = if su[c] <= sb[c] { u.mean[c] } else { b.mean[c] };
-                        case.reference_se[c] = su[c].min(sb[c]);
-                    } else {
-                        case.reference[c] = (wu * u.mean[c] + wb * b.mean[c]) / (wu + wb);
-                        case.reference_se[c] = (1.0 / (wu + wb)).sqrt();
-                    }
-                }
-                let (z, ok) = agreement(u, b);
-                case.z = Some(z);
-                case.agree = Some(ok);
+        // Reference: inverse-variance combination of the long runs, per channel.
+        let runs: Vec<&Stats> = case.long.iter().flatten().collect();
+        (case.reference, case.reference_se) = combine(&runs);
+        if let Some(u) = &case.long[UNI] {
+            for b in BASELINES {
+                let Some(s) = &case.long[b] else {
+                    continue;
+                };
+                let (z, ok) = agreement(u, s);
+                case.z[b] = Some(z);
+                case.agree = Some(case.agree.unwrap_or(true) && ok);
                 if !ok {
                     eprintln!(
-                        "!!! AGREEMENT FAILURE: {} / {}: unidirectional {:?} ± {:?}, bidirectional {:?} ± {:?}, z = {:?}",
+                        "!!! AGREEMENT FAILURE: {} / {}: unidirectional {:?} ± {:?}, {} {:?} ± {:?}, z = {:?}",
                         mat.name,
                         pair.name,
                         u.mean,
                         u.se(),
-                        b.mean,
-                        b.se(),
+                        ESTIMATORS[b].1,
+                        s.mean,
+                        s.se(),
                         z
                     );
                 }
             }
-            (Some(s), None) | (None, Some(s)) => {
-                case.reference = s.mean;
-                case.reference_se = s.se();
-            }
-            (None, None) => {}
         }
         cases.push(case);
     }
     // Curves: the largest N whose repetitions fit the curve budget, judged on the slowest pair.
-    for e in [UNI, BI] {
+    for e in MC {
         let t = cases
             .iter()
             .filter_map(|c| c.long[e].as_ref().map(Stats::secs_per_sample))
@@ -777,25 +810,26 @@ fn loglog_interp(pts: &[(f64, f64)], x: f64, slope: f64) -> f64 {
     f64::NAN
 }
 
-/// Table-1 row of a material.
+/// Table-1 row of a material against one baseline.
 #[derive(Clone, Debug, Default)]
 struct Table1 {
     material: String,
+    baseline: usize,
     target_secs: f64,
     ours_n: u32,
-    ghz_n_equal_time: f64,
-    /// MSE(GHZ18) / MSE(ours) at the target time.
+    base_n_equal_time: f64,
+    /// MSE(baseline) / MSE(ours) at the target time.
     mse_ratio: f64,
-    /// Cost per sample GHZ18 / ours (mean over pairs).
+    /// Cost per sample baseline / ours (mean over pairs).
     per_sample: f64,
-    /// Time GHZ18 needs for ours' MSE at the target time, and the ratio.
-    ghz_secs_equal_quality: f64,
-    ghz_n_equal_quality: f64,
+    /// Time the baseline needs for ours' MSE at the target time, and the ratio.
+    base_secs_equal_quality: f64,
+    base_n_equal_quality: f64,
     speedup: f64,
 }
 
-fn table1(material: &str, cases: &[&Case]) -> Option<Table1> {
-    let (u, b) = (material_curve(cases, UNI), material_curve(cases, BI));
+fn table1(material: &str, cases: &[&Case], base: usize) -> Option<Table1> {
+    let (u, b) = (material_curve(cases, UNI), material_curve(cases, base));
     if u.is_empty() || b.is_empty() {
         return None;
     }
@@ -806,31 +840,30 @@ fn table1(material: &str, cases: &[&Case]) -> Option<Table1> {
     let mb: Vec<(f64, f64)> = b.iter().map(|p| (p.secs, p.rel_mse)).collect();
     let mse_u = loglog_interp(&mu, t, -1.0);
     let mse_b = loglog_interp(&mb, t, -1.0);
-    // Inverse: time at which GHZ18 reaches mse_u (MSE falls with time: flip the axes).
+    // Inverse: time at which the baseline reaches mse_u (MSE falls with time: flip the axes).
     let inv: Vec<(f64, f64)> = {
         let mut v: Vec<(f64, f64)> = b.iter().map(|p| (p.rel_mse, p.secs)).collect();
         v.sort_by(|a, c| a.0.total_cmp(&c.0));
         v
     };
     let tb = loglog_interp(&inv, mse_u, -1.0);
-    let per_sample_u: f64 = cases
-        .iter()
-        .filter_map(|c| c.long[UNI].map(|s| s.secs_per_sample()))
-        .sum::<f64>();
-    let per_sample_b: f64 = cases
-        .iter()
-        .filter_map(|c| c.long[BI].map(|s| s.secs_per_sample()))
-        .sum::<f64>();
+    let per_sample = |e: usize| -> f64 {
+        cases
+            .iter()
+            .filter_map(|c| c.long[e].map(|s| s.secs_per_sample()))
+            .sum::<f64>()
+    };
     let per_b_call = b.last().map(|p| p.secs / p.n as f64).unwrap_or(f64::NAN);
     Some(Table1 {
         material: material.to_string(),
+        baseline: base,
         target_secs: t,
         ours_n: top.n,
-        ghz_n_equal_time: t / per_b_call,
+        base_n_equal_time: t / per_b_call,
         mse_ratio: mse_b / mse_u,
-        per_sample: per_sample_b / per_sample_u,
-        ghz_secs_equal_quality: tb,
-        ghz_n_equal_quality: tb / per_b_call,
+        per_sample: per_sample(base) / per_sample(UNI),
+        base_secs_equal_quality: tb,
+        base_n_equal_quality: tb / per_b_call,
         speedup: tb / t,
     })
 }
@@ -884,7 +917,7 @@ struct SweepPoint {
     value: f64,
     reference: [f64; 3],
     /// Per estimator: fixed-budget statistics (raw estimator output), or the failure.
-    runs: [Result<Stats, String>; 3],
+    runs: [Result<Stats, String>; 4],
 }
 
 impl SweepPoint {
@@ -990,9 +1023,9 @@ fn run_sweeps(cfg: &Config) -> Vec<SweepPoint> {
         for (vi, &v) in values.iter().enumerate() {
             let (m, wi, wo) = setup(v);
             let seed = ((si as u64) << 48) + ((vi as u64) << 40);
-            let long: Vec<Option<Stats>> = [UNI, BI]
+            let long: Vec<Stats> = MC
                 .iter()
-                .map(|&e| {
+                .filter_map(|&e| {
                     raw_run(
                         &with_estimator(&m, ESTIMATORS[e].0),
                         wi,
@@ -1004,25 +1037,8 @@ fn run_sweeps(cfg: &Config) -> Vec<SweepPoint> {
                     .ok()
                 })
                 .collect();
-            let mut reference = [0.0; 3];
-            match (&long[0], &long[1]) {
-                (Some(u), Some(b)) => {
-                    let (su, sb) = (u.se(), b.se());
-                    for c in 0..3 {
-                        let (wu, wb) = (1.0 / su[c].powi(2), 1.0 / sb[c].powi(2));
-                        reference[c] = if (wu + wb).is_finite() && su[c] > 0.0 && sb[c] > 0.0 {
-                            (wu * u.mean[c] + wb * b.mean[c]) / (wu + wb)
-                        } else if su[c] <= sb[c] {
-                            u.mean[c]
-                        } else {
-                            b.mean[c]
-                        };
-                    }
-                }
-                (Some(s), None) | (None, Some(s)) => reference = s.mean,
-                (None, None) => {}
-            }
-            let runs = [UNI, BI, APPROX].map(|e| {
+            let (reference, _) = combine(&long.iter().collect::<Vec<_>>());
+            let runs = [UNI, BI, RW, APPROX].map(|e| {
                 raw_run(
                     &with_estimator(&m, ESTIMATORS[e].0),
                     wi,
@@ -1043,7 +1059,7 @@ fn run_sweeps(cfg: &Config) -> Vec<SweepPoint> {
                 reference[0],
                 reference[1],
                 reference[2],
-                (0..3)
+                (0..ESTIMATORS.len())
                     .map(|e| p.error(e).map_or("-".into(), |x| format!("{x:.3}")))
                     .collect::<Vec<_>>()
                     .join(" / ")
@@ -1360,9 +1376,10 @@ fn s<E: std::fmt::Debug>(e: E) -> String {
     format!("{e:?}")
 }
 
-const COLORS: [RGBColor; 3] = [
+const COLORS: [RGBColor; 4] = [
     RGBColor(0, 114, 178),
     RGBColor(213, 94, 0),
+    RGBColor(204, 121, 167),
     RGBColor(0, 158, 115),
 ];
 
@@ -1608,16 +1625,35 @@ fn f3(v: [f64; 3]) -> String {
 
 fn cases_csv(cases: &[Case]) -> String {
     let mut o = String::from(
-        "material,pair,wi_theta,wi_phi,wo_theta,wo_phi,ref_r,ref_g,ref_b,ref_se_r,ref_se_g,ref_se_b,\
-         agree,z_r,z_g,z_b,\
-         uni_n,uni_ns_per_sample,uni_mean_r,uni_mean_g,uni_mean_b,uni_var_r,uni_var_g,uni_var_b,uni_eff_r,uni_eff_g,uni_eff_b,uni_zero_fraction,\
-         bi_n,bi_ns_per_sample,bi_mean_r,bi_mean_g,bi_mean_b,bi_var_r,bi_var_g,bi_var_b,bi_eff_r,bi_eff_g,bi_eff_b,bi_zero_fraction,\
-         eff_ratio_r,eff_ratio_g,eff_ratio_b,cost_ratio,approx_r,approx_g,approx_b,approx_ns,approx_rel_bias,failures\n",
+        "material,pair,wi_theta,wi_phi,wo_theta,wo_phi,ref_r,ref_g,ref_b,ref_se_r,ref_se_g,ref_se_b,agree",
     );
+    for b in BASELINES {
+        let n = ESTIMATORS[b].1;
+        let _ = write!(o, ",z_{n}_r,z_{n}_g,z_{n}_b");
+    }
+    for e in MC {
+        let n = ESTIMATORS[e].1;
+        let _ = write!(
+            o,
+            ",{n}_n,{n}_ns_per_sample,{n}_mean_r,{n}_mean_g,{n}_mean_b,{n}_var_r,{n}_var_g,{n}_var_b,\
+             {n}_eff_r,{n}_eff_g,{n}_eff_b,{n}_zero_fraction"
+        );
+    }
+    for b in BASELINES {
+        let n = ESTIMATORS[b].1;
+        let _ = write!(
+            o,
+            ",eff_ratio_over_{n}_r,eff_ratio_over_{n}_g,eff_ratio_over_{n}_b,cost_ratio_{n}"
+        );
+    }
+    o.push_str(",approx_r,approx_g,approx_b,approx_ns,approx_rel_bias,failures\n");
+    let triple = |v: Option<[f64; 3]>, prec: usize| {
+        v.map_or(",,".into(), |z| z.map(|x| format!("{x:.prec$}")).join(","))
+    };
     for c in cases {
         let _ = write!(
             o,
-            "{},{},{},{},{},{},{},{},",
+            "{},{},{},{},{},{},{},{},{}",
             c.material,
             c.pair.name,
             c.pair.wi_deg[0],
@@ -1625,20 +1661,18 @@ fn cases_csv(cases: &[Case]) -> String {
             c.pair.wo_deg[0],
             c.pair.wo_deg[1],
             f3(c.reference),
-            f3(c.reference_se)
-        );
-        let _ = write!(
-            o,
-            "{},{},",
+            f3(c.reference_se),
             c.agree.map_or("".into(), |a| a.to_string()),
-            c.z.map_or(",,".into(), |z| z.map(|x| format!("{x:.3}")).join(","))
         );
-        for e in [UNI, BI] {
+        for b in BASELINES {
+            let _ = write!(o, ",{}", triple(c.z[b], 3));
+        }
+        for e in MC {
             match &c.long[e] {
                 Some(st) => {
                     let _ = write!(
                         o,
-                        "{},{:.2},{},{},{},{:.6},",
+                        ",{},{:.2},{},{},{},{:.6}",
                         st.n,
                         st.secs_per_sample() * 1e9,
                         f3(st.mean),
@@ -1650,26 +1684,27 @@ fn cases_csv(cases: &[Case]) -> String {
                 None => o.push_str(",,,,,,,,,,,,"),
             }
         }
-        let _ = write!(
-            o,
-            "{},{},",
-            c.eff_ratio()
-                .map_or(",,".into(), |r| r.map(|x| format!("{x:.4}")).join(",")),
-            c.cost_ratio().map_or("".into(), |x| format!("{x:.4}"))
-        );
+        for b in BASELINES {
+            let _ = write!(
+                o,
+                ",{},{}",
+                triple(c.eff_ratio(b), 4),
+                c.cost_ratio(b).map_or("".into(), |x| format!("{x:.4}"))
+            );
+        }
         match &c.approx {
             Some(a) => {
                 let _ = write!(
                     o,
-                    "{},{:.2},{:.6},",
+                    ",{},{:.2},{:.6},",
                     f3(a.f),
                     a.secs * 1e9,
                     c.approx_bias().unwrap()
                 );
             }
-            None => o.push_str(",,,,,"),
+            None => o.push_str(",,,,,,"),
         }
-        let fails: Vec<String> = (0..3)
+        let fails: Vec<String> = (0..ESTIMATORS.len())
             .filter_map(|e| c.failed[e].map(|st| format!("{}:{st:?}", ESTIMATORS[e].1)))
             .collect();
         let _ = writeln!(o, "\"{}\"", fails.join(" "));
@@ -1681,7 +1716,7 @@ fn curves_csv(cases: &[Case]) -> String {
     let mut o =
         String::from("material,pair,estimator,samples,seconds_per_estimate,rel_mse,rel_rmse\n");
     for c in cases {
-        for e in [UNI, BI] {
+        for e in MC {
             for p in &c.curves[e] {
                 let _ = writeln!(
                     o,
@@ -1706,7 +1741,7 @@ fn sweeps_csv(points: &[SweepPoint]) -> String {
          rel_rmse_at_budget,realised_rel_error,nan_rate,inf_rate,negative_rate,zero_rate\n",
     );
     for p in points {
-        for e in 0..3 {
+        for e in 0..ESTIMATORS.len() {
             let _ = write!(
                 o,
                 "\"{}\",{},{},{},",
@@ -1743,21 +1778,22 @@ fn sweeps_csv(points: &[SweepPoint]) -> String {
 
 fn table1_csv(rows: &[Table1]) -> String {
     let mut o = String::from(
-        "material,target_seconds,ours_samples,ghz18_samples_equal_time,mse_ratio_ghz18_over_ours,\
-         per_sample_cost_ratio,ghz18_samples_equal_quality,ghz18_seconds_equal_quality,equal_quality_speedup\n",
+        "material,baseline,target_seconds,ours_samples,baseline_samples_equal_time,mse_ratio_baseline_over_ours,\
+         per_sample_cost_ratio,baseline_samples_equal_quality,baseline_seconds_equal_quality,equal_quality_speedup\n",
     );
     for r in rows {
         let _ = writeln!(
             o,
-            "{},{:.6e},{},{:.1},{:.4},{:.4},{:.1},{:.6e},{:.4}",
+            "{},{},{:.6e},{},{:.1},{:.4},{:.4},{:.1},{:.6e},{:.4}",
             r.material,
+            ESTIMATORS[r.baseline].1,
             r.target_secs,
             r.ours_n,
-            r.ghz_n_equal_time,
+            r.base_n_equal_time,
             r.mse_ratio,
             r.per_sample,
-            r.ghz_n_equal_quality,
-            r.ghz_secs_equal_quality,
+            r.base_n_equal_quality,
+            r.base_secs_equal_quality,
             r.speedup
         );
     }
@@ -1843,6 +1879,121 @@ struct Report<'a> {
     charts: Vec<String>,
 }
 
+/// Geometric mean, range and the cases below 1x of per-channel ratios.
+struct RatioSummary {
+    n: usize,
+    geo: f64,
+    lo: (f64, String),
+    hi: (f64, String),
+    /// (lowest channel, case) of the cases with a channel below 1.
+    below: Vec<(f64, String)>,
+    cases: usize,
+}
+
+fn summarise(r: &Report, ratio: impl Fn(&Case) -> Option<[f64; 3]>) -> Option<RatioSummary> {
+    let mut logs = Vec::new();
+    let mut lo = (f64::INFINITY, String::new());
+    let mut hi = (0.0, String::new());
+    let mut below = Vec::new();
+    let mut cases = 0;
+    for c in r.cases {
+        let Some(x) = ratio(c) else {
+            continue;
+        };
+        cases += 1;
+        let mut m = f64::INFINITY;
+        for (ch, &v) in x.iter().enumerate() {
+            if !(v.is_finite() && v > 0.0) {
+                continue;
+            }
+            logs.push(v.ln());
+            m = m.min(v);
+            let what = format!("{} / {} / {}", c.material, c.pair.name, ["R", "G", "B"][ch]);
+            if v < lo.0 {
+                lo = (v, what.clone());
+            }
+            if v > hi.0 {
+                hi = (v, what);
+            }
+        }
+        if m < 1.0 {
+            below.push((m, format!("{} / {}", c.material, c.pair.name)));
+        }
+    }
+    if logs.is_empty() {
+        return None;
+    }
+    below.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Some(RatioSummary {
+        n: logs.len(),
+        geo: (logs.iter().sum::<f64>() / logs.len() as f64).exp(),
+        lo,
+        hi,
+        below,
+        cases,
+    })
+}
+
+/// The findings against the two baselines, and the issue-9 target (at least 1x the better
+/// baseline on every channel, at least 2x on the geometric mean).
+fn baseline_findings(r: &Report) -> String {
+    let mut o = String::new();
+    let list = |b: &[(f64, String)]| {
+        b.iter()
+            .take(10)
+            .map(|(m, w)| format!("{w} ({m:.2}×)"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    match summarise(r, Case::eff_ratio_best) {
+        Some(t) => {
+            let met = t.below.is_empty() && t.geo >= 2.0;
+            let _ = writeln!(
+                o,
+                "- **Target (ours ≥ 1× the efficiency of the better baseline on every material, direction pair and \
+                 channel, and ≥ 2× on the geometric mean): {}** Geometric mean {:.2}× over {} channel cases; {} of \
+                 {} cases have a channel below 1×{}.",
+                if met { "met." } else { "not met." },
+                t.geo,
+                t.n,
+                t.below.len(),
+                t.cases,
+                if t.below.is_empty() {
+                    String::new()
+                } else {
+                    format!(": {}", list(&t.below))
+                }
+            );
+        }
+        None => {
+            let _ = writeln!(
+                o,
+                "- **Target (ours ≥ 1× the better baseline everywhere, ≥ 2× on the geometric mean): not measured** — \
+                 a baseline did not run."
+            );
+        }
+    }
+    for b in BASELINES {
+        if let Some(t) = summarise(r, |c| c.eff_ratio(b)) {
+            let _ = writeln!(
+                o,
+                "- **Against {} ({})**: efficiency ratio geometric mean {:.2}×, from {:.2}× ({}) to {:.2}× ({}); \
+                 a channel below 1× on {} of {} cases.",
+                SHORT[b],
+                ESTIMATORS[b].1,
+                t.geo,
+                t.lo.0,
+                t.lo.1,
+                t.hi.0,
+                t.hi.1,
+                t.below.len(),
+                t.cases
+            );
+        }
+    }
+    o
+}
+
 fn markdown(r: &Report) -> String {
     let cfg = r.cfg;
     let rel = |name: &str| -> String {
@@ -1891,38 +2042,48 @@ fn markdown(r: &Report) -> String {
     if !disagree.is_empty() {
         let _ = writeln!(
             o,
-            "> **AGREEMENT FAILURES: the unbiased estimators disagree by more than 3σ on {} of {} cases:** {}. \
+            "> **AGREEMENT FAILURES: a baseline disagrees with ours by more than 3σ on {} of {} cases:** {}. \
              Either one of them is biased there or the variance estimate is unreliable (heavy tails); see the \
              reference table.\n",
             disagree.len(),
             checked,
             disagree
                 .iter()
-                .map(|c| format!(
-                    "{} / {} (z = {})",
-                    c.material,
-                    c.pair.name,
-                    c.z.unwrap().map(|z| format!("{z:.1}")).join(", ")
-                ))
+                .map(|c| {
+                    let zs: Vec<String> = BASELINES
+                        .iter()
+                        .filter_map(|&b| {
+                            c.z[b].map(|z| {
+                                format!(
+                                    "z vs {} = {}",
+                                    SHORT[b],
+                                    z.map(|z| format!("{z:.1}")).join(", ")
+                                )
+                            })
+                        })
+                        .collect();
+                    format!("{} / {} ({})", c.material, c.pair.name, zs.join("; "))
+                })
                 .collect::<Vec<_>>()
                 .join("; ")
         );
     } else if checked > 0 {
         let _ = writeln!(
             o,
-            "All {checked} material × direction cases pass the agreement check (unidirectional and \
-             bidirectional within 3σ per channel).\n"
+            "All {checked} material × direction cases pass the agreement check (unidirectional, \
+             bidirectional and random walk within 3σ per channel).\n"
         );
     }
 
     // ---- findings
     let _ = writeln!(o, "## Findings (from the numbers below)\n");
+    let _ = write!(o, "{}", baseline_findings(r));
     let mut below = Vec::new();
     let mut n_ratio = 0;
     let mut worst: Option<(f64, String)> = None;
     let mut best: Option<(f64, String)> = None;
     for c in r.cases {
-        if let Some(ratio) = c.eff_ratio() {
+        if let Some(ratio) = c.eff_ratio(BI) {
             n_ratio += 1;
             for (ch, &x) in ratio.iter().enumerate() {
                 if !x.is_finite() {
@@ -2056,6 +2217,25 @@ fn markdown(r: &Report) -> String {
                 .join(", ")
         );
     }
+    // Random walk: the noisiest cases.
+    let mut noisy_w: Vec<(f64, &Case)> = r
+        .cases
+        .iter()
+        .filter_map(|c| c.long[RW].map(|s| (rel_var(s.var(), c.reference).sqrt(), c)))
+        .collect();
+    noisy_w.sort_by(|a, b| b.0.total_cmp(&a.0));
+    if !noisy_w.is_empty() {
+        let _ = writeln!(
+            o,
+            "- **Random walk, noisiest cases** (relative standard deviation of one path): {}.",
+            noisy_w
+                .iter()
+                .take(5)
+                .map(|(x, c)| format!("{} / {} ({:.1})", c.material, c.pair.name, x))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     // Ours: relative noise per sample.
     let mut noisy: Vec<(f64, &Case)> = r
         .cases
@@ -2182,47 +2362,53 @@ fn markdown(r: &Report) -> String {
     o.push('\n');
 
     // ---- Table 1
-    let _ = writeln!(o, "## Table 1: ours against GHZ18, per material\n");
+    let _ = writeln!(o, "## Table 1: ours against each baseline, per material\n");
     if r.t1.is_empty() {
-        let _ = writeln!(
-            o,
-            "Not available (the bidirectional estimator did not run).\n"
-        );
+        let _ = writeln!(o, "Not available (no baseline ran).\n");
     } else {
         let _ = writeln!(
             o,
-            "Shaped like the paper's Table 1. A material's \"image\" is its {} direction pairs: MSE is the relative \
-             MSE averaged over them, time the summed time of one estimate per pair. The target time is ours at \
-             its largest measured sample count; GHZ18's MSE at that time and its time to reach ours' MSE are read \
-             off its measured error-vs-time curve (log-log interpolation, slope −1 outside the measured range). \
-             Per-sample speedup: GHZ18's CPU time per one-path `layered_eval` call over ours (long runs). For \
-             unbiased estimators MSE ∝ 1/time, so the equal-time MSE ratio and the equal-quality speedup estimate \
-             the same number, the efficiency ratio; they differ by measurement noise.\n",
+            "Shaped like the paper's Table 1, once per baseline (GHZ18's bidirectional estimator, then pbrt-v4's \
+             random walk). A material's \"image\" is its {} direction pairs: MSE is the relative MSE averaged over \
+             them, time the summed time of one estimate per pair. The target time is ours at its largest measured \
+             sample count; the baseline's MSE at that time and its time to reach ours' MSE are read off its \
+             measured error-vs-time curve (log-log interpolation, slope −1 outside the measured range). \
+             Per-sample speedup: the baseline's CPU time per one-path `layered_eval` call over ours (long runs). \
+             For unbiased estimators MSE ∝ 1/time, so the equal-time MSE ratio and the equal-quality speedup \
+             estimate the same number, the efficiency ratio; they differ by measurement noise.\n",
             r.pairs.len()
         );
-        let _ = writeln!(
-            o,
-            "| material | target time | ours spp | ours MSE | GHZ18 spp | GHZ18 MSE | per-sample speedup | ours spp | ours time | GHZ18 spp | GHZ18 time | equal-quality speedup |"
-        );
-        let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|---|---|---|");
-        for t in r.t1 {
+        for b in BASELINES {
+            let rows: Vec<&Table1> = r.t1.iter().filter(|t| t.baseline == b).collect();
+            if rows.is_empty() {
+                continue;
+            }
+            let n = SHORT[b];
+            let _ = writeln!(o, "### Against {} ({})\n", n, ESTIMATORS[b].1);
             let _ = writeln!(
                 o,
-                "| {} | {} | {} | 1.00× | {:.0} | {:.2}× | {:.2}× | {} | {} | {:.0} | {} | **{:.2}×** |",
-                t.material,
-                fsecs(t.target_secs * r.pairs.len() as f64),
-                t.ours_n,
-                t.ghz_n_equal_time,
-                t.mse_ratio,
-                t.per_sample,
-                t.ours_n,
-                fsecs(t.target_secs * r.pairs.len() as f64),
-                t.ghz_n_equal_quality,
-                fsecs(t.ghz_secs_equal_quality * r.pairs.len() as f64),
-                t.speedup
+                "| material | target time | ours spp | ours MSE | {n} spp | {n} MSE | per-sample speedup | ours spp | ours time | {n} spp | {n} time | equal-quality speedup |"
             );
+            let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+            for t in rows {
+                let _ = writeln!(
+                    o,
+                    "| {} | {} | {} | 1.00× | {:.0} | {:.2}× | {:.2}× | {} | {} | {:.0} | {} | **{:.2}×** |",
+                    t.material,
+                    fsecs(t.target_secs * r.pairs.len() as f64),
+                    t.ours_n,
+                    t.base_n_equal_time,
+                    t.mse_ratio,
+                    t.per_sample,
+                    t.ours_n,
+                    fsecs(t.target_secs * r.pairs.len() as f64),
+                    t.base_n_equal_quality,
+                    fsecs(t.base_secs_equal_quality * r.pairs.len() as f64),
+                    t.speedup
+                );
+            }
+            o.push('\n');
         }
-        o.push('\n');
     }
 
     // ---- efficiency
@@ -2230,15 +2416,19 @@ fn markdown(r: &Report) -> String {
     let _ = writeln!(
         o,
         "Efficiency = 1/(variance of one path × CPU seconds per one-path `layered_eval` call), from the long runs \
-         ({} CPU-seconds per estimator and case). The ratio is ours over GHZ18 per RGB channel; **bold** marks a \
-         channel below the 2× target. `rel. σ` is ours' relative standard deviation of one path.\n",
+         ({} CPU-seconds per estimator and case). The ratios are ours over each baseline per RGB channel (GHZ18 = \
+         bidirectional, RW = random walk); **bold** marks a channel below 1× (a baseline ahead), *italics* one \
+         below the 2× target against GHZ18. `rel. σ` is the relative standard deviation of one path.\n",
         cfg.long_secs
     );
     let _ = writeln!(
         o,
-        "| material | directions | ours ns | GHZ18 ns | cost ratio | rel. σ ours | rel. σ GHZ18 | eff. ratio R | G | B |"
+        "| material | directions | ns ours | ns GHZ18 | ns RW | rel. σ ours | rel. σ GHZ18 | rel. σ RW | over GHZ18 R | G | B | over RW R | G | B |"
     );
-    let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        o,
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
     for c in r.cases {
         let rs = |e: usize| {
             c.long[e].map_or("–".to_string(), |s| {
@@ -2250,17 +2440,21 @@ fn markdown(r: &Report) -> String {
                 format!("{:.0}", s.secs_per_sample() * 1e9)
             })
         };
-        let ratio = c
-            .eff_ratio()
-            .map_or(["–".to_string(), "–".into(), "–".into()], |r| {
-                r.map(|x| {
-                    if x.is_finite() && x < 2.0 {
-                        format!("**{}**", fx(x))
-                    } else {
-                        fx(x)
-                    }
+        let ratio = |b: usize| {
+            c.eff_ratio(b)
+                .map_or(["–".to_string(), "–".into(), "–".into()], |r| {
+                    r.map(|x| {
+                        if x.is_finite() && x < 1.0 {
+                            format!("**{}**", fx(x))
+                        } else if x.is_finite() && x < 2.0 && b == BI {
+                            format!("*{}*", fx(x))
+                        } else {
+                            fx(x)
+                        }
+                    })
                 })
-            });
+                .join(" | ")
+        };
         let _ = writeln!(
             o,
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
@@ -2268,12 +2462,12 @@ fn markdown(r: &Report) -> String {
             c.pair.name,
             ns(UNI),
             ns(BI),
-            c.cost_ratio().map_or("–".into(), fx),
+            ns(RW),
             rs(UNI),
             rs(BI),
-            ratio[0],
-            ratio[1],
-            ratio[2]
+            rs(RW),
+            ratio(BI),
+            ratio(RW)
         );
     }
     o.push('\n');
@@ -2333,7 +2527,7 @@ fn markdown(r: &Report) -> String {
              callback) returns a fixed normal tilted about y. The estimators' raw output (before the C API maps \
              NaN/Inf/negative to 0) is recorded for {} of CPU time per point and estimator; the error is the \
              expected relative RMSE of that run (its own variance over its sample count) against a reference \
-             from {} s runs of both unbiased estimators, and the approximate estimator's relative error (bias).\n",
+             from {} s runs of the three unbiased estimators, and the approximate estimator's relative error (bias).\n",
             fsecs(cfg.sweep_budget_secs),
             cfg.sweep_ref_secs
         );
@@ -2351,9 +2545,9 @@ fn markdown(r: &Report) -> String {
         );
         let _ = writeln!(
             o,
-            "| sweep | value | reference (R G B) | ours err | ours bad/zero | GHZ18 err | GHZ18 bad/zero | approx. err |"
+            "| sweep | value | reference (R G B) | ours err | ours bad/zero | GHZ18 err | GHZ18 bad/zero | RW err | RW bad/zero | approx. err |"
         );
-        let _ = writeln!(o, "|---|---|---|---|---|---|---|---|");
+        let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|---|");
         for p in r.sweeps {
             let cell = |e: usize| match &p.runs[e] {
                 Ok(st) => (
@@ -2369,10 +2563,11 @@ fn markdown(r: &Report) -> String {
             };
             let (ue, ub) = cell(UNI);
             let (be, bb) = cell(BI);
+            let (we, wb) = cell(RW);
             let (ae, _) = cell(APPROX);
             let _ = writeln!(
                 o,
-                "| {} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 p.sweep,
                 p.value,
                 p.reference.map(fx).join(" "),
@@ -2380,6 +2575,8 @@ fn markdown(r: &Report) -> String {
                 ub,
                 be,
                 bb,
+                we,
+                wb,
                 ae
             );
         }
@@ -2435,28 +2632,30 @@ fn markdown(r: &Report) -> String {
     let _ = writeln!(o, "## References and the agreement check\n");
     let _ = writeln!(
         o,
-        "Reference = inverse-variance combination of the long runs of both unbiased estimators. z = |ours − \
-         GHZ18| / √(se² + se²) per channel; a case passes when every channel has z ≤ 3 (plus 1e-6 + 1e-5·|f| \
-         for float rounding).\n"
+        "Reference = inverse-variance combination of the long runs of the three unbiased estimators. z = |ours − \
+         baseline| / √(se² + se²) per channel, for each baseline; a case passes when every channel of both has \
+         z ≤ 3 (plus 1e-6 + 1e-5·|f| for float rounding).\n"
     );
     let _ = writeln!(
         o,
-        "| material | directions | reference f (R G B) | rel. std. error | z (R G B) | check |"
+        "| material | directions | reference f (R G B) | rel. std. error | z vs GHZ18 (R G B) | z vs RW (R G B) | check |"
     );
-    let _ = writeln!(o, "|---|---|---|---|---|---|");
+    let _ = writeln!(o, "|---|---|---|---|---|---|---|");
     for c in r.cases {
         let d = rel_den(c.reference);
         let rse = (0..3)
             .map(|k| c.reference_se[k] / d[k])
             .fold(0.0f64, f64::max);
+        let z = |b: usize| c.z[b].map_or("–".into(), |z| z.map(|x| format!("{x:.1}")).join(" "));
         let _ = writeln!(
             o,
-            "| {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} |",
             c.material,
             c.pair.name,
             c.reference.map(fx).join(" "),
             fx(rse),
-            c.z.map_or("–".into(), |z| z.map(|x| format!("{x:.1}")).join(" ")),
+            z(BI),
+            z(RW),
             match c.agree {
                 Some(true) => "pass",
                 Some(false) => "**FAIL**",
@@ -2527,11 +2726,11 @@ fn main() {
         let t = Instant::now();
         let c = run_material(&cfg, m, &pairs, (i as u64 + 1) << 52);
         eprintln!(
-            "  {:<24} {:>5.1} s  eff ratio (min channel) per pair: {}",
+            "  {:<24} {:>5.1} s  eff ratio over the better baseline (min channel) per pair: {}",
             m.name,
             t.elapsed().as_secs_f64(),
             c.iter()
-                .map(|c| c.eff_ratio().map_or("-".into(), |r| format!(
+                .map(|c| c.eff_ratio_best().map_or("-".into(), |r| format!(
                     "{:.2}",
                     r.iter()
                         .copied()
@@ -2547,9 +2746,14 @@ fn main() {
     for c in &cases {
         by_material.entry(c.material.as_str()).or_default().push(c);
     }
-    let t1: Vec<Table1> = materials
+    let t1: Vec<Table1> = BASELINES
         .iter()
-        .filter_map(|m| table1(&m.name, by_material.get(m.name.as_str())?))
+        .flat_map(|&b| {
+            materials
+                .iter()
+                .filter_map(|m| table1(&m.name, by_material.get(m.name.as_str())?, b))
+                .collect::<Vec<_>>()
+        })
         .collect();
     write(&cfg.out.join("cases.csv"), &cases_csv(&cases));
     write(&cfg.out.join("curves.csv"), &curves_csv(&cases));
@@ -2560,7 +2764,7 @@ fn main() {
         .iter()
         .filter_map(|m| {
             let cs = by_material.get(m.name.as_str())?;
-            let lines = [UNI, BI]
+            let lines = MC
                 .into_iter()
                 .map(|e| {
                     (
@@ -2652,7 +2856,7 @@ fn main() {
                 .iter()
                 .map(|n| Panel {
                     title: n.to_string(),
-                    lines: (0..3)
+                    lines: (0..ESTIMATORS.len())
                         .map(|e| {
                             (
                                 e,

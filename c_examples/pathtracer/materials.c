@@ -2,8 +2,9 @@
  *
  * - The JSON material file maps MTL material names to layered stacks. The stacks are parsed by
  *   liblayered (`layered_material_from_json`); its top-level "textures" array (image paths
- *   relative to the JSON file; `{"texture": N}` in a stack names entry N) is read here, since the
- *   library leaves textures to the host.
+ *   relative to the JSON file; `{"texture": N}` in a stack names entry N counting from 1, as
+ *   library texture ids start at 1) is read here, since the library leaves textures to the host.
+ *   Scene texture i (0-based) is library texture id i + 1 everywhere.
  * - Materials the JSON does not list fall back to their MTL `Kd` (or `map_Kd`) as a one-layer
  *   diffuse stack, with `norm`/`map_Bump` as its normal map. Names in the JSON that the MTL does
  *   not define are an error.
@@ -18,6 +19,23 @@
 #include <stb/stb_image.h>
 
 #include "pt.h"
+
+/* A library error as `file:line:column: [material 'name': ]message (status)`. The library's
+ * message is self-contained (it starts with "line L, column C: " and names the layer and field),
+ * so its location prefix is dropped here rather than printed twice. */
+static void json_error(char *err, size_t errlen, const char *json_path, const char *material,
+                       LayeredStatus st, const LayeredError *e) {
+    char where[160] = "", prefix[64];
+    if (material) snprintf(where, sizeof where, "material '%s': ", material);
+    const char *msg = e->message[0] ? e->message : layered_status_str(st);
+    snprintf(prefix, sizeof prefix, "line %u, column %u: ", e->line, e->column);
+    if (strncmp(msg, prefix, strlen(prefix)) == 0) msg += strlen(prefix);
+    if (e->line > 0)
+        snprintf(err, errlen, "%s:%u:%u: %s%s (%s)", json_path, e->line, e->column, where, msg,
+                 layered_status_str(st));
+    else
+        snprintf(err, errlen, "%s: %s%s (%s)", json_path, where, msg, layered_status_str(st));
+}
 
 /* ---- a minimal JSON reader, only to pull the top-level "textures" array of strings ---------- */
 
@@ -104,7 +122,7 @@ static int js_skip(Json *j) {
 }
 
 /* Appends the entries of the top-level "textures" array to the scene's textures (so JSON
- * texture N is scene texture N). Returns the count, or -1 with `err`. */
+ * texture N is scene texture N - 1). Returns the count, or -1 with `err`. */
 static int json_textures(Scene *s, const char *text, size_t len, const char *json_path,
                          char *err, size_t errlen) {
     Json j = {text, text + len, 0, 1};
@@ -195,8 +213,8 @@ static void fallback_material(Material *m) {
     LayeredLayer *l = &m->layered.layers[0];
     l->kind = LAYERED_LAYER_KIND_DIFFUSE;
     set_const(&l->albedo, m->kd.x, m->kd.y, m->kd.z);
-    if (m->map_kd >= 0) l->albedo.texture = m->map_kd;
-    l->normal_map = m->map_norm >= 0 ? m->map_norm : LAYERED_NO_TEXTURE;
+    if (m->map_kd >= 0) l->albedo.texture = m->map_kd + 1;
+    l->normal_map = m->map_norm >= 0 ? m->map_norm + 1 : LAYERED_NO_TEXTURE;
 }
 
 /* Records how a texture is used; a texture used both as a normal map and as a colour is an
@@ -204,13 +222,14 @@ static void fallback_material(Material *m) {
 static int use_texture(Scene *s, int id, int kind, const char *mat, int layer, const char *field,
                        char *err, size_t errlen) {
     if (id == LAYERED_NO_TEXTURE) return 0;
-    if (id < 0 || (size_t)id >= s->ntex) {
+    if (id < 1 || (size_t)id > s->ntex) {
         snprintf(err, errlen,
-                 "material '%s' layer %d %s names texture %d, but there are %zu textures", mat,
-                 layer, field, id, s->ntex);
+                 "material '%s' layer %d %s names texture %d, but there are %zu textures "
+                 "(ids start at 1)",
+                 mat, layer, field, id, s->ntex);
         return -1;
     }
-    Texture *t = &s->tex[id];
+    Texture *t = &s->tex[id - 1];
     if (t->kind != TEX_UNUSED && t->kind != kind &&
         (t->kind == TEX_NORMAL || kind == TEX_NORMAL)) {
         snprintf(err, errlen, "texture %d (%s) is used both as a normal map and as a colour", id,
@@ -281,9 +300,7 @@ int scene_load_materials(Scene *s, const char *json_path, int lambert_only, char
                     continue;
                 }
                 if (st != LAYERED_STATUS_OK) {
-                    snprintf(err, errlen, "%s:%u:%u: %s (%s)", json_path, e.line, e.column,
-                             e.message[0] ? e.message : "cannot list materials",
-                             layered_status_str(st));
+                    json_error(err, errlen, json_path, NULL, st, &e);
                     rc = -1;
                 }
                 break;
@@ -340,14 +357,7 @@ int scene_load_materials(Scene *s, const char *json_path, int lambert_only, char
             memset(&e, 0, sizeof e);
             LayeredStatus st = layered_material_from_json(text, len, m->name, &m->layered, &e);
             if (st != LAYERED_STATUS_OK) {
-                char where[160] = "";
-                if (e.layer >= 0) snprintf(where, sizeof where, " layer %d", (int)e.layer);
-                if (e.field) {
-                    size_t used = strlen(where);
-                    snprintf(where + used, sizeof where - used, " field '%s'", e.field);
-                }
-                snprintf(err, errlen, "%s:%u:%u: material '%s'%s: %s (%s)", json_path, e.line,
-                         e.column, m->name, where, e.message, layered_status_str(st));
+                json_error(err, errlen, json_path, m->name, st, &e);
                 rc = -1;
                 break;
             }
@@ -418,11 +428,11 @@ void texture_callback(void *user, const LayeredTextureQuery *q, float *out) {
     const Scene *s = user;
     out[0] = out[1] = out[2] = 0.0f;
     out[3] = 1.0f;
-    if (q->texture < 0 || (size_t)q->texture >= s->ntex || !s->tex[q->texture].texels) {
+    if (q->texture < 1 || (size_t)q->texture > s->ntex || !s->tex[q->texture - 1].texels) {
         out[2] = 1.0f; /* cannot happen: ids are checked at load time */
         return;
     }
-    const Texture *t = &s->tex[q->texture];
+    const Texture *t = &s->tex[q->texture - 1];
     float u = q->uv[0], v = q->uv[1];
     if (!isfinite(u)) u = 0.0f;
     if (!isfinite(v)) v = 0.0f;

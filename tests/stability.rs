@@ -5,8 +5,8 @@
 //!   incidence angle to 89.9°, optical depth 1e-3..1e3, medium albedo to 0.999, 1..16
 //!   interfaces, normal-map tilt to 85° through a texture callback); the raw estimator output is
 //!   checked, before the C API maps such values to 0;
-//! - the two unbiased estimators (ours and GHZ18's bidirectional one) agree within 4.5σ per
-//!   channel on every material of `bench/materials/` at one direction pair.
+//! - the unbiased estimators (ours, GHZ18's bidirectional one and pbrt-v4's random walk) agree
+//!   within 4.5σ per channel on every material of `bench/materials/` at one direction pair.
 //!
 //! The sweep stacks are the ones of `src/bin/layered-bench.rs` (`sweep_base`).
 
@@ -292,33 +292,43 @@ fn unbiased_estimators_agree_on_every_bench_material() {
             u.estimator = LayeredEstimator::Unidirectional as u32;
             let mut b = *m;
             b.estimator = LayeredEstimator::Bidirectional as u32;
+            let mut w = *m;
+            w.estimator = LayeredEstimator::RandomWalk as u32;
             let seed = common::stream((i as u64 + 1) << 40);
             let (mu, su) = api_estimate(&u, wi, wo, seed, 200_000);
             let (mb, sb) = api_estimate(&b, wi, wo, seed + (1 << 32), 60_000);
+            let (mw, sw) = api_estimate(&w, wi, wo, seed + (2 << 32), 200_000);
             // 4.5 sigma: 13 materials x 3 channels at 3 sigma failed about one seed in ten.
             let mut ok = true;
-            let mut z = [0.0; 3];
+            let mut z = [[0.0; 3]; 2];
             let mut detect = 0.0f64;
-            for c in 0..3 {
-                let d = (mu[c] - mb[c]).abs();
-                let s = (su[c] * su[c] + sb[c] * sb[c]).sqrt();
-                ok &= d <= common::K * s + 1e-6 + 1e-5 * mu[c].abs().max(mb[c].abs());
-                z[c] = if s > 0.0 { d / s } else { 0.0 };
-                if mb[c] > 1e-3 * mb.iter().fold(0.0f64, |a, b| a.max(*b)) {
-                    detect = detect.max(common::detectable(common::K, s, 1e-6, mb[c]));
+            for (k, (m2, s2)) in [(mb, sb), (mw, sw)].into_iter().enumerate() {
+                for c in 0..3 {
+                    let d = (mu[c] - m2[c]).abs();
+                    let s = (su[c] * su[c] + s2[c] * s2[c]).sqrt();
+                    ok &= d <= common::K * s + 1e-6 + 1e-5 * mu[c].abs().max(m2[c].abs());
+                    z[k][c] = if s > 0.0 { d / s } else { 0.0 };
+                    if m2[c] > 1e-3 * m2.iter().fold(0.0f64, |a, b| a.max(*b)) {
+                        detect = detect.max(common::detectable(common::K, s, 1e-6, m2[c]));
+                    }
                 }
             }
-            let zmax = z.iter().fold(0.0f64, |a, b| a.max(*b));
+            let zmax = z.iter().flatten().fold(0.0f64, |a, b| a.max(*b));
             common::report(&format!("bench agreement, {name}"), zmax, detect);
             // A broad agreement check at the bench's sample counts: the bias it detects per
             // material is reported (0.6-6%, up to 28% in R for the red mug, where GHZ18 is
             // noisy at the specular peak); tests/mis.rs holds the 1% agreement checks.
             let line = format!(
-                "{name}: ours {} ± {}, GHZ18 {} ± {}, z {z:.2?}, detects {:.1}%",
+                "{name}: ours {} ± {}, GHZ18 {} ± {} (z {:.2?}), random walk {} ± {} (z {:.2?}), \
+                 detects {:.1}%",
                 e3(mu),
                 e3(su),
                 e3(mb),
                 e3(sb),
+                z[0],
+                e3(mw),
+                e3(sw),
+                z[1],
                 100.0 * detect
             );
             if ok {

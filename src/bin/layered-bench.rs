@@ -1867,6 +1867,53 @@ fn machine() -> String {
 
 type ImageResult = Result<(Vec<ImageRow>, Option<String>), String>;
 
+/// `layered_sample` on one material at one incidence: the fraction of calls that return no
+/// sample (absorbed), the relative variance of the weight per channel (E[w^2]/E[w]^2 - 1, what
+/// a renderer's BSDF-sampled continuation carries), the albedo and the CPU time per call.
+struct SampleStats {
+    material: String,
+    theta: f64,
+    none: f64,
+    rel_var: [f64; 3],
+    albedo: [f64; 3],
+    ns: f64,
+}
+
+fn sample_stats(mat: &Material, theta: f64, n: u64) -> SampleStats {
+    let wi = dir(theta, 0.0);
+    let p = LayeredShadingPoint::default();
+    let (mut none, mut s1, mut s2) = (0u64, [0f64; 3], [0f64; 3]);
+    let t0 = cpu_now();
+    for seed in 0..n {
+        let w = match layered::api::sample(&mat.m, &p, wi, seed) {
+            Ok(s) => s.weight,
+            Err(_) => [0.0; 3],
+        };
+        none += (w == [0.0; 3]) as u64;
+        for c in 0..3 {
+            s1[c] += w[c] as f64;
+            s2[c] += (w[c] as f64).powi(2);
+        }
+    }
+    let ns = (cpu_now() - t0) / n as f64 * 1e9;
+    let k = n as f64;
+    SampleStats {
+        material: mat.name.clone(),
+        theta,
+        none: none as f64 / k,
+        rel_var: std::array::from_fn(|c| {
+            let m = s1[c] / k;
+            if m > 0.0 {
+                s2[c] / k / (m * m) - 1.0
+            } else {
+                0.0
+            }
+        }),
+        albedo: std::array::from_fn(|c| s1[c] / k),
+        ns,
+    }
+}
+
 struct Report<'a> {
     cfg: &'a Config,
     materials: &'a [Material],
@@ -1875,6 +1922,7 @@ struct Report<'a> {
     t1: &'a [Table1],
     sweeps: &'a [SweepPoint],
     images: Option<ImageResult>,
+    samples: Vec<SampleStats>,
     seconds: f64,
     charts: Vec<String>,
 }
@@ -2628,6 +2676,41 @@ fn markdown(r: &Report) -> String {
         }
     }
 
+    // ---- layered_sample
+    let _ = writeln!(
+        o,
+        "## layered_sample: absorbed samples and weight variance\n"
+    );
+    let _ = writeln!(
+        o,
+        "The weighted walk behind `layered_sample` (the same for every Monte Carlo estimator) on every \
+         bench material, from normal and 60° incidence: the fraction of calls that return no sample, the \
+         relative variance of the weight per channel (E[w²]/E[w]² − 1) and the albedo E[w]; {} calls each.\n",
+        r.samples.first().map_or(0, |_| if r.cfg.quick { 20_000 } else { 200_000 })
+    );
+    let _ = writeln!(
+        o,
+        "| material | θi | no sample | rel. var. R | G | B | albedo | ns per call |"
+    );
+    let _ = writeln!(o, "|---|---|---|---|---|---|---|---|");
+    for s in &r.samples {
+        let _ = writeln!(
+            o,
+            "| {} | {:.0}° | {:.1}% | {:.2} | {:.2} | {:.2} | {:.3}, {:.3}, {:.3} | {:.0} |",
+            s.material,
+            s.theta,
+            100.0 * s.none,
+            s.rel_var[0],
+            s.rel_var[1],
+            s.rel_var[2],
+            s.albedo[0],
+            s.albedo[1],
+            s.albedo[2],
+            s.ns
+        );
+    }
+    let _ = writeln!(o);
+
     // ---- references
     let _ = writeln!(o, "## References and the agreement check\n");
     let _ = writeln!(
@@ -2891,6 +2974,11 @@ fn main() {
     if let Some(Err(e)) = &images {
         eprintln!("layered-bench: image comparison failed: {e}");
     }
+    let n_sample = if cfg.quick { 20_000 } else { 200_000 };
+    let samples: Vec<SampleStats> = materials
+        .iter()
+        .flat_map(|m| [0.0, 60.0].map(|t| sample_stats(m, t, n_sample)))
+        .collect();
     let seconds = t0.elapsed().as_secs_f64();
     let report = Report {
         cfg: &cfg,
@@ -2900,6 +2988,7 @@ fn main() {
         t1: &t1,
         sweeps: &sweeps,
         images,
+        samples,
         seconds,
         charts,
     };

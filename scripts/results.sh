@@ -3,8 +3,9 @@
 # comparison) in one go: builds liblayered, layered-bench and the Embree host, renders the demo
 # scene with each estimator at equal time against a long reference, then runs layered-bench.
 #
-#   scripts/results.sh            # full: about 15 minutes on 2 cores
-#   scripts/results.sh --quick    # about 1-2 minutes, noisy numbers (a smoke run)
+#   scripts/results.sh            # full: about an hour on 2 cores (20 materials, 3 Monte Carlo estimators)
+#   scripts/results.sh --quick    # a few minutes, noisy numbers (a smoke run)
+#   scripts/results.sh --scale 0.4  # full mode with the run times scaled (about 25 minutes)
 #
 # Extra arguments go to layered-bench (e.g. --only mug). Installs what the host needs
 # (scripts/deps.sh) and a font for the chart text (fonts-dejavu-core) when missing.

@@ -1,4 +1,4 @@
-//! The JSON material file of DESIGN.md ("Material file (JSON)"), shared by the CLI, C hosts
+//! The JSON material file of docs/DESIGN.md ("The material file"), shared by the CLI, C hosts
 //! (`layered_material_from_json`) and the tests.
 //!
 //! One material:
@@ -33,7 +33,8 @@
 //! | `{"medium": {...}}` | `thickness` (scalar), `sigma_t` (RGB), `albedo` (RGB) | `g` (scalar, default 0) |
 //!
 //! Material keys: `layers` (required), `exterior_ior` (default 1.0), `estimator` (default
-//! `"unidirectional"`, the only one so far). A scalar is a number; an RGB value is a number
+//! `"unidirectional"`; or `"bidirectional"`, `"random_walk"`, `"approximate"`), `two_sided`
+//! (default false: `LAYERED_FLAG_TWO_SIDED`). A scalar is a number; an RGB value is a number
 //! (grey) or `[r, g, b]`; `alpha` is a number (isotropic) or `[alpha_u, alpha_v]`. Any scalar or
 //! RGB parameter (and each element of `alpha`) may instead be `{"texture": N}`, an integer
 //! texture id `N >= 1` (the id the material's texture callback receives; 0 is reserved for "no

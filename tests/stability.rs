@@ -1,4 +1,4 @@
-//! Stability of the estimators where methods fail (issue 4), with fixed seeds:
+//! Stability of the estimators where methods fail, with fixed seeds:
 //!
 //! - ours (unidirectional) never returns NaN, Inf or negative values, and keeps a bounded
 //!   relative standard error, across every sweep of `layered-bench` (top roughness 1e-4..1,

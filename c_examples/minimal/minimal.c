@@ -60,8 +60,9 @@ int main(void) {
     base->albedo.value[1] = 0.3f;
     base->albedo.value[2] = 0.1f;
 
-    /* 3. Validate once, when the material is created; the hot calls below assume a valid
-     *    material. On failure LayeredError says which layer and field are wrong. */
+    /* 3. Validate once, when the material is created, to get a readable error: on failure
+     *    LayeredError says which layer and field are wrong. The hot calls below check the
+     *    material again (without building a message) and return the same status. */
     LayeredError err;
     if (layered_validate(&mat, &err) != LAYERED_STATUS_OK) {
         fprintf(stderr, "invalid material: layer %d: %s\n", (int)err.layer, err.message);
@@ -88,11 +89,12 @@ int main(void) {
            f[1], f[2], stats.paths, stats.std_error[0]);
 
     /* sample: continue a path arriving from wi. `weight` = f |cos wo| / p is the factor to
-     * multiply the path throughput by; `pdf` is the density to use in MIS weights; flags == 0
-     * means the walk inside the layers was absorbed (the path ends). */
+     * multiply the path throughput by; `pdf` is the density to use in MIS weights; neither
+     * REFLECTION nor TRANSMISSION in flags means the walk inside the layers was absorbed (the
+     * path ends; CAP_HIT may still be set). */
     LayeredSample s;
     if (check(layered_sample(&mat, NULL, wi, 3, &s), "layered_sample")) return 1;
-    if (s.flags == 0) {
+    if (!(s.flags & (LAYERED_SAMPLE_REFLECTION | LAYERED_SAMPLE_TRANSMISSION))) {
         printf("sample absorbed\n");
     } else {
         printf("sample wo = (%.4f, %.4f, %.4f)  weight = (%.4f, %.4f, %.4f)  pdf = %.4f  %s\n",

@@ -326,7 +326,8 @@ LayeredStatus layered_eval_ex(const struct LayeredMaterial *material,
 
 // Samples an outgoing direction by a random walk from `wi` through the stack. `out->weight`
 // is f·|cos wo|/p taken directly from the path throughput (unbiased); `out->pdf` is
-// `layered_pdf(wi, wo)` for MIS. `out->flags == 0` means the walk was absorbed (no sample).
+// `layered_pdf(wi, wo)` for MIS. Neither `LAYERED_SAMPLE_REFLECTION` nor
+// `LAYERED_SAMPLE_TRANSMISSION` in `out->flags` means the walk was absorbed (no sample).
 // Every random number is drawn from `seed`; see `layered_sample_ex` to supply the first ones.
 //
 // # Safety

@@ -249,6 +249,29 @@ pub struct LayeredError {
     pub message: [c_char; 256],
 }
 
+impl LayeredError {
+    /// The message up to its NUL terminator, or None when the array holds no NUL (the library
+    /// always writes one).
+    pub fn message_cstr(&self) -> Option<&std::ffi::CStr> {
+        // SAFETY: `c_char` is one byte, like `u8`; the slice covers exactly the array.
+        let bytes: &[u8] =
+            unsafe { std::slice::from_raw_parts(self.message.as_ptr().cast(), self.message.len()) };
+        std::ffi::CStr::from_bytes_until_nul(bytes).ok()
+    }
+
+    /// The message as text: the bytes before the first NUL (all of them without one), invalid
+    /// UTF-8 replaced. The one reader of `message` for Rust callers (CLI, tools, tests).
+    pub fn message_text(&self) -> String {
+        let bytes: Vec<u8> = self
+            .message
+            .iter()
+            .take_while(|&&c| c != 0)
+            .map(|&c| c as u8)
+            .collect();
+        String::from_utf8_lossy(&bytes).into_owned()
+    }
+}
+
 impl Default for LayeredError {
     fn default() -> Self {
         Self {

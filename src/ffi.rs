@@ -1,5 +1,10 @@
 //! The C ABI: a thin shell that checks pointers, catches panics and converts types. No physics
-//! here: every call forwards to `api`.
+//! here: every call forwards to `api` (or `json`, `batch`).
+//!
+//! Every fallible entry point has the same shape: `guard(|| { ... })` around a body that reads
+//! its arguments through the helpers below (`non_null`, `read_vec3`, `material`), each of which
+//! answers the status to return with `?`, then calls the safe API and writes its outputs only
+//! once everything has succeeded.
 
 use std::ffi::{c_char, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -12,29 +17,63 @@ use crate::status::{Error, LayeredStatus};
 mod batch;
 pub use batch::*;
 
-/// Runs `body` and turns a panic into `LAYERED_STATUS_INTERNAL`, so that no unwind ever
-/// crosses the boundary.
-fn guard(body: impl FnOnce() -> LayeredStatus) -> LayeredStatus {
-    catch_unwind(AssertUnwindSafe(body)).unwrap_or(LayeredStatus::Internal)
+/// The one panic boundary: runs `body` and answers `LAYERED_STATUS_OK`, the status of its
+/// error, or `LAYERED_STATUS_INTERNAL` for a panic, so that no unwind ever crosses the boundary.
+fn guard(body: impl FnOnce() -> Result<(), LayeredStatus>) -> LayeredStatus {
+    match catch_unwind(AssertUnwindSafe(body)) {
+        Ok(Ok(())) => LayeredStatus::Ok,
+        Ok(Err(s)) => s,
+        Err(_) => LayeredStatus::Internal,
+    }
 }
 
 /// The largest `f32` below 1: where a caller's uniform 1.0 goes.
 const ONE_MINUS_EPSILON: f32 = 1.0 - f32::EPSILON / 2.0;
 
-unsafe fn read_dir(p: *const f32) -> Option<[f32; 3]> {
-    if p.is_null() {
-        None
-    } else {
-        Some([*p, *p.add(1), *p.add(2)])
+/// A raw pointer, const or mut, that may be NULL.
+trait Pointer: Copy {
+    fn is_null_ptr(self) -> bool;
+}
+
+impl<T> Pointer for *const T {
+    fn is_null_ptr(self) -> bool {
+        self.is_null()
     }
+}
+
+impl<T> Pointer for *mut T {
+    fn is_null_ptr(self) -> bool {
+        self.is_null()
+    }
+}
+
+/// `p`, or `LAYERED_STATUS_NULL_POINTER`.
+fn non_null<P: Pointer>(p: P) -> Result<P, LayeredStatus> {
+    if p.is_null_ptr() {
+        Err(LayeredStatus::NullPointer)
+    } else {
+        Ok(p)
+    }
+}
+
+/// The three floats at `p` (a direction, or caller uniforms), or `LAYERED_STATUS_NULL_POINTER`.
+unsafe fn read_vec3(p: *const f32) -> Result<[f32; 3], LayeredStatus> {
+    let p = non_null(p)?;
+    Ok([*p, *p.add(1), *p.add(2)])
+}
+
+/// The `len` bytes of JSON text at `json`.
+unsafe fn read_bytes<'a>(json: *const c_char, len: usize) -> Result<&'a [u8], LayeredStatus> {
+    Ok(std::slice::from_raw_parts(
+        non_null(json)? as *const u8,
+        len,
+    ))
 }
 
 /// The material behind `p`, after checking its `struct_size` through a plain read of the first
 /// field (forming a reference to a smaller, older struct would be undefined behaviour).
 unsafe fn material<'a>(p: *const LayeredMaterial) -> Result<&'a LayeredMaterial, LayeredStatus> {
-    if p.is_null() {
-        return Err(LayeredStatus::NullPointer);
-    }
+    let p = non_null(p)?;
     if (p as *const u32).read_unaligned() != std::mem::size_of::<LayeredMaterial>() as u32 {
         return Err(LayeredStatus::StructSize);
     }
@@ -49,10 +88,11 @@ unsafe fn point_or_default(p: *const LayeredShadingPoint) -> LayeredShadingPoint
     }
 }
 
-/// Writes `e` into `*out` when `out` is not NULL.
-unsafe fn write_error(out: *mut LayeredError, e: &Error) {
+/// Writes `e` into `*out` when `out` is not NULL, and answers its status (the one place an
+/// `Error` becomes a `LayeredError`; `LayeredError::message_text` reads it back).
+unsafe fn write_error(out: *mut LayeredError, e: &Error) -> LayeredStatus {
     if out.is_null() {
-        return;
+        return e.status;
     }
     let mut c = LayeredError {
         status: e.status as u32,
@@ -70,6 +110,7 @@ unsafe fn write_error(out: *mut LayeredError, e: &Error) {
         *dst = src as c_char;
     }
     *out = c;
+    e.status
 }
 
 /// Library version as `(major << 16) | (minor << 8) | patch`.
@@ -122,23 +163,13 @@ pub unsafe extern "C" fn layered_validate(
     error: *mut LayeredError,
 ) -> LayeredStatus {
     guard(|| {
-        let m = match self::material(material) {
-            Ok(m) => m,
-            Err(s) => {
+        let m = self::material(material).inspect_err(|&s| {
+            if s == LayeredStatus::StructSize {
                 let e = Error::new(s, -1, Some("struct_size"), s.as_str().to_string());
-                if s == LayeredStatus::StructSize {
-                    write_error(error, &e);
-                }
-                return s;
-            }
-        };
-        match crate::validate::validate(m) {
-            Ok(()) => LayeredStatus::Ok,
-            Err(e) => {
                 write_error(error, &e);
-                e.status
             }
-        }
+        })?;
+        crate::validate::validate(m).map_err(|e| write_error(error, &e))
     })
 }
 
@@ -189,33 +220,22 @@ pub unsafe extern "C" fn layered_eval_ex(
     stats: *mut LayeredEvalStats,
 ) -> LayeredStatus {
     guard(|| {
-        // `material` is checked (NULL, then struct_size) by `self::material` below.
-        let (Some(wi), Some(wo)) = (read_dir(wi), read_dir(wo)) else {
-            return LayeredStatus::NullPointer;
-        };
-        if out_f.is_null() {
-            return LayeredStatus::NullPointer;
+        let (wi, wo) = (read_vec3(wi)?, read_vec3(wo)?);
+        let out_f = non_null(out_f)?;
+        let m = self::material(material)?;
+        let (f, s) = api::eval(m, &point_or_default(point), wi, wo, seed, samples)?;
+        out_f.copy_from_nonoverlapping(f.as_ptr(), 3);
+        if let Some(st) = stats.as_mut() {
+            *st = s;
         }
-        let m = match self::material(material) {
-            Ok(m) => m,
-            Err(s) => return s,
-        };
-        match api::eval(m, &point_or_default(point), wi, wo, seed, samples) {
-            Ok((f, s)) => {
-                out_f.copy_from_nonoverlapping(f.as_ptr(), 3);
-                if let Some(st) = stats.as_mut() {
-                    *st = s;
-                }
-                LayeredStatus::Ok
-            }
-            Err(e) => e,
-        }
+        Ok(())
     })
 }
 
 /// Samples an outgoing direction by a random walk from `wi` through the stack. `out->weight`
 /// is f·|cos wo|/p taken directly from the path throughput (unbiased); `out->pdf` is
-/// `layered_pdf(wi, wo)` for MIS. `out->flags == 0` means the walk was absorbed (no sample).
+/// `layered_pdf(wi, wo)` for MIS. Neither `LAYERED_SAMPLE_REFLECTION` nor
+/// `LAYERED_SAMPLE_TRANSMISSION` in `out->flags` means the walk was absorbed (no sample).
 /// Every random number is drawn from `seed`; see `layered_sample_ex` to supply the first ones.
 ///
 /// # Safety
@@ -254,33 +274,20 @@ pub unsafe extern "C" fn layered_sample_ex(
     out: *mut LayeredSample,
 ) -> LayeredStatus {
     guard(|| {
-        // `material` is checked (NULL, then struct_size) by `self::material` below.
-        let Some(wi) = read_dir(wi) else {
-            return LayeredStatus::NullPointer;
-        };
-        if out.is_null() {
-            return LayeredStatus::NullPointer;
-        }
-        let m = match self::material(material) {
-            Ok(m) => m,
-            Err(s) => return s,
-        };
-        let rng = match read_dir(u) {
-            None => Sampler::new(seed),
-            Some(u) => {
-                if !u.iter().all(|x| (0.0..=1.0).contains(x)) {
-                    return LayeredStatus::InvalidArgument;
-                }
-                Sampler::with_prefix(seed, u.map(|x| x.min(ONE_MINUS_EPSILON)))
+        let wi = read_vec3(wi)?;
+        let out = non_null(out)?;
+        let m = self::material(material)?;
+        let rng = if u.is_null() {
+            Sampler::new(seed)
+        } else {
+            let u = read_vec3(u)?;
+            if !u.iter().all(|x| (0.0..=1.0).contains(x)) {
+                return Err(LayeredStatus::InvalidArgument);
             }
+            Sampler::with_prefix(seed, u.map(|x| x.min(ONE_MINUS_EPSILON)))
         };
-        match api::sample_with(m, &point_or_default(point), wi, rng) {
-            Ok(s) => {
-                out.write(s);
-                LayeredStatus::Ok
-            }
-            Err(e) => e,
-        }
+        out.write(api::sample_with(m, &point_or_default(point), wi, rng)?);
+        Ok(())
     })
 }
 
@@ -299,33 +306,12 @@ pub unsafe extern "C" fn layered_pdf(
     out_pdf: *mut f32,
 ) -> LayeredStatus {
     guard(|| {
-        // `material` is checked (NULL, then struct_size) by `self::material` below.
-        let (Some(wi), Some(wo)) = (read_dir(wi), read_dir(wo)) else {
-            return LayeredStatus::NullPointer;
-        };
-        if out_pdf.is_null() {
-            return LayeredStatus::NullPointer;
-        }
-        let m = match self::material(material) {
-            Ok(m) => m,
-            Err(s) => return s,
-        };
-        match api::pdf(m, &point_or_default(point), wi, wo, seed) {
-            Ok(p) => {
-                *out_pdf = p;
-                LayeredStatus::Ok
-            }
-            Err(e) => e,
-        }
+        let (wi, wo) = (read_vec3(wi)?, read_vec3(wo)?);
+        let out_pdf = non_null(out_pdf)?;
+        let m = self::material(material)?;
+        *out_pdf = api::pdf(m, &point_or_default(point), wi, wo, seed)?;
+        Ok(())
     })
-}
-
-unsafe fn json_text<'a>(json: *const c_char, len: usize) -> Option<&'a [u8]> {
-    if json.is_null() {
-        None
-    } else {
-        Some(std::slice::from_raw_parts(json as *const u8, len))
-    }
 }
 
 /// Parses a JSON material (the format of README.md and `src/json.rs`) into `*out` (initialised and validated).
@@ -345,30 +331,17 @@ pub unsafe extern "C" fn layered_material_from_json(
     error: *mut LayeredError,
 ) -> LayeredStatus {
     guard(|| {
-        let Some(text) = json_text(json, len) else {
-            return LayeredStatus::NullPointer;
-        };
-        if out.is_null() {
-            return LayeredStatus::NullPointer;
-        }
+        let text = read_bytes(json, len)?;
+        let out = non_null(out)?;
         let name = if name.is_null() {
             None
         } else {
-            match CStr::from_ptr(name).to_str() {
-                Ok(s) => Some(s),
-                Err(_) => return LayeredStatus::InvalidArgument,
-            }
+            let name = CStr::from_ptr(name).to_str();
+            Some(name.map_err(|_| LayeredStatus::InvalidArgument)?)
         };
-        match crate::json::material_from_json(text, name) {
-            Ok(m) => {
-                out.write(m);
-                LayeredStatus::Ok
-            }
-            Err(e) => {
-                write_error(error, &e);
-                e.status
-            }
-        }
+        let m = crate::json::material_from_json(text, name).map_err(|e| write_error(error, &e))?;
+        out.write(m);
+        Ok(())
     })
 }
 
@@ -388,35 +361,20 @@ pub unsafe extern "C" fn layered_json_material_names(
     error: *mut LayeredError,
 ) -> LayeredStatus {
     guard(|| {
-        let Some(text) = json_text(json, len) else {
-            return LayeredStatus::NullPointer;
-        };
-        if buf.is_null() || count.is_null() {
-            return LayeredStatus::NullPointer;
+        let text = read_bytes(json, len)?;
+        let (buf, count) = (non_null(buf)?, non_null(count)?);
+        let names = crate::json::material_names(text).map_err(|e| write_error(error, &e))?;
+        let total: usize = names.iter().map(|n| n.len() + 1).sum();
+        if total > cap {
+            return Err(LayeredStatus::BufferTooSmall);
         }
-        match crate::json::material_names(text) {
-            Ok(names) => {
-                let total: usize = names.iter().map(|n| n.len() + 1).sum();
-                if total > cap {
-                    return LayeredStatus::BufferTooSmall;
-                }
-                let mut at = 0;
-                for n in &names {
-                    std::ptr::copy_nonoverlapping(
-                        n.as_ptr() as *const c_char,
-                        buf.add(at),
-                        n.len(),
-                    );
-                    *buf.add(at + n.len()) = 0;
-                    at += n.len() + 1;
-                }
-                *count = names.len() as u32;
-                LayeredStatus::Ok
-            }
-            Err(e) => {
-                write_error(error, &e);
-                e.status
-            }
+        let mut at = 0;
+        for n in &names {
+            std::ptr::copy_nonoverlapping(n.as_ptr() as *const c_char, buf.add(at), n.len());
+            *buf.add(at + n.len()) = 0;
+            at += n.len() + 1;
         }
+        *count = names.len() as u32;
+        Ok(())
     })
 }

@@ -223,13 +223,8 @@ fn sample_bits(s: &LayeredSample) -> Vec<u32> {
 }
 
 fn message(e: &LayeredError) -> String {
-    let end = e
-        .message
-        .iter()
-        .position(|&c| c == 0)
-        .expect("message not NUL-terminated");
-    let bytes: Vec<u8> = e.message[..end].iter().map(|&c| c as u8).collect();
-    String::from_utf8(bytes).expect("message not UTF-8")
+    let text = e.message_cstr().expect("message not NUL-terminated");
+    text.to_str().expect("message not UTF-8").to_owned()
 }
 
 fn field(e: &LayeredError) -> Option<String> {

@@ -893,16 +893,6 @@ fn never_panics_on_mangled_input() {
     }
 }
 
-fn c_message(e: &LayeredError) -> String {
-    let bytes: Vec<u8> = e
-        .message
-        .iter()
-        .take_while(|&&c| c != 0)
-        .map(|&c| c as u8)
-        .collect();
-    String::from_utf8_lossy(&bytes).into_owned()
-}
-
 #[test]
 fn c_entry_points() {
     let text = FULL.as_bytes();
@@ -943,7 +933,7 @@ fn c_entry_points() {
         "ior"
     );
     assert_eq!((err.line, err.column), pos(bad, "-1.5"));
-    let msg = c_message(&err);
+    let msg = err.message_text();
     assert!(msg.contains("layer 0") && msg.contains("ior"), "{msg}");
 
     // Named material and names.

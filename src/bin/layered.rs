@@ -226,19 +226,9 @@ fn status_str(s: LayeredStatus) -> String {
         .into_owned()
 }
 
-fn c_message(e: &LayeredError) -> String {
-    let bytes: Vec<u8> = e
-        .message
-        .iter()
-        .take_while(|&&c| c != 0)
-        .map(|&c| c as u8)
-        .collect();
-    String::from_utf8_lossy(&bytes).into_owned()
-}
-
 /// `FILE:LINE:COLUMN: layer L: field 'F': message (status)`.
 fn material_error(file: &str, e: &LayeredError, status: LayeredStatus) -> Fail {
-    let mut msg = c_message(e);
+    let mut msg = e.message_text();
     let mut place = file.to_string();
     if e.line > 0 {
         let prefix = format!("line {}, column {}: ", e.line, e.column);

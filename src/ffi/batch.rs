@@ -100,24 +100,30 @@ unsafe fn slice_mut<'a, U>(s: Option<Span>) -> Option<&'a mut [U]> {
     s.map(|s| std::slice::from_raw_parts_mut(s.start as *mut U, s.bytes / size_of::<U>()))
 }
 
-/// The status of `r`, with the error written to `error` on failure. A failed row leads the
-/// message ("row 17: wi: ..."), with `field` naming the bad direction.
-unsafe fn report(r: Result<(), BatchError>, error: *mut LayeredError) -> LayeredStatus {
-    let e = match r {
-        Ok(()) => return LayeredStatus::Ok,
-        Err(e) => e,
-    };
-    if let BatchError::Row { row, status, field } = e {
-        let what = field.map_or(String::new(), |f| format!("{f}: "));
-        let text = format!("row {row}: {what}{}", status.as_str());
-        write_error(error, &Error::new(status, -1, None, text));
-        if let (Some(out), Some(f)) = (error.as_mut(), field) {
-            out.field = crate::validate::field_cstr(f);
+/// The shape of every batch entry point: `body` inside the panic guard, its failure written to
+/// `error`. A failed row leads the message ("row 17: wi: ..."), with `field` naming the bad
+/// direction.
+unsafe fn batch_call(
+    error: *mut LayeredError,
+    body: impl FnOnce() -> Result<(), BatchError>,
+) -> LayeredStatus {
+    guard(|| {
+        let e = match body() {
+            Ok(()) => return Ok(()),
+            Err(e) => e,
+        };
+        if let BatchError::Row { row, status, field } = e {
+            let what = field.map_or(String::new(), |f| format!("{f}: "));
+            let text = format!("row {row}: {what}{}", status.as_str());
+            write_error(error, &Error::new(status, -1, None, text));
+            if let (Some(out), Some(f)) = (error.as_mut(), field) {
+                out.field = crate::validate::field_cstr(f);
+            }
+        } else {
+            write_error(error, &e.to_error());
         }
-    } else {
-        write_error(error, &e.to_error());
-    }
-    e.status()
+        Err(e.status())
+    })
 }
 
 /// The material, or the call's error.
@@ -175,35 +181,32 @@ pub unsafe extern "C" fn layered_eval_batch(
     row_status: *mut u32,
     error: *mut LayeredError,
 ) -> LayeredStatus {
-    guard(|| {
-        let r = (|| {
-            let material = batch_material(material)?;
-            let spans = [
-                span("points", points, n, 1, true, false)?,
-                span("wi", wi, n, 3, false, false)?,
-                span("wo", wo, n, 3, false, false)?,
-                span("out", out_f as *const f32, n, 3, false, true)?,
-                span("stats", stats as *const LayeredEvalStats, n, 1, true, true)?,
-                span("row_status", row_status as *const u32, n, 1, true, true)?,
-            ];
-            disjoint(&spans)?;
-            let b = Batch {
-                material,
-                points: spans[0].map(|s| slice(Some(s))),
-                seed,
-                threads,
-            };
-            let out = slice_mut(spans[3]).unwrap_or_default();
-            b.eval(
-                slice(spans[1]),
-                slice(spans[2]),
-                samples,
-                out,
-                slice_mut(spans[4]),
-                slice_mut(spans[5]),
-            )
-        })();
-        report(r, error)
+    batch_call(error, || {
+        let material = batch_material(material)?;
+        let spans = [
+            span("points", points, n, 1, true, false)?,
+            span("wi", wi, n, 3, false, false)?,
+            span("wo", wo, n, 3, false, false)?,
+            span("out", out_f as *const f32, n, 3, false, true)?,
+            span("stats", stats as *const LayeredEvalStats, n, 1, true, true)?,
+            span("row_status", row_status as *const u32, n, 1, true, true)?,
+        ];
+        disjoint(&spans)?;
+        let b = Batch {
+            material,
+            points: spans[0].map(|s| slice(Some(s))),
+            seed,
+            threads,
+        };
+        let out = slice_mut(spans[3]).unwrap_or_default();
+        b.eval(
+            slice(spans[1]),
+            slice(spans[2]),
+            samples,
+            out,
+            slice_mut(spans[4]),
+            slice_mut(spans[5]),
+        )
     })
 }
 
@@ -226,29 +229,26 @@ pub unsafe extern "C" fn layered_sample_batch(
     row_status: *mut u32,
     error: *mut LayeredError,
 ) -> LayeredStatus {
-    guard(|| {
-        let r = (|| {
-            let material = batch_material(material)?;
-            let spans = [
-                span("points", points, n, 1, true, false)?,
-                span("wi", wi, n, 3, false, false)?,
-                span("out", out as *const LayeredSample, n, 1, false, true)?,
-                span("row_status", row_status as *const u32, n, 1, true, true)?,
-            ];
-            disjoint(&spans)?;
-            let b = Batch {
-                material,
-                points: spans[0].map(|s| slice(Some(s))),
-                seed,
-                threads,
-            };
-            b.sample(
-                slice(spans[1]),
-                slice_mut(spans[2]).unwrap_or_default(),
-                slice_mut(spans[3]),
-            )
-        })();
-        report(r, error)
+    batch_call(error, || {
+        let material = batch_material(material)?;
+        let spans = [
+            span("points", points, n, 1, true, false)?,
+            span("wi", wi, n, 3, false, false)?,
+            span("out", out as *const LayeredSample, n, 1, false, true)?,
+            span("row_status", row_status as *const u32, n, 1, true, true)?,
+        ];
+        disjoint(&spans)?;
+        let b = Batch {
+            material,
+            points: spans[0].map(|s| slice(Some(s))),
+            seed,
+            threads,
+        };
+        b.sample(
+            slice(spans[1]),
+            slice_mut(spans[2]).unwrap_or_default(),
+            slice_mut(spans[3]),
+        )
     })
 }
 
@@ -272,30 +272,27 @@ pub unsafe extern "C" fn layered_pdf_batch(
     row_status: *mut u32,
     error: *mut LayeredError,
 ) -> LayeredStatus {
-    guard(|| {
-        let r = (|| {
-            let material = batch_material(material)?;
-            let spans = [
-                span("points", points, n, 1, true, false)?,
-                span("wi", wi, n, 3, false, false)?,
-                span("wo", wo, n, 3, false, false)?,
-                span("out", out_pdf as *const f32, n, 1, false, true)?,
-                span("row_status", row_status as *const u32, n, 1, true, true)?,
-            ];
-            disjoint(&spans)?;
-            let b = Batch {
-                material,
-                points: spans[0].map(|s| slice(Some(s))),
-                seed,
-                threads,
-            };
-            b.pdf(
-                slice(spans[1]),
-                slice(spans[2]),
-                slice_mut(spans[3]).unwrap_or_default(),
-                slice_mut(spans[4]),
-            )
-        })();
-        report(r, error)
+    batch_call(error, || {
+        let material = batch_material(material)?;
+        let spans = [
+            span("points", points, n, 1, true, false)?,
+            span("wi", wi, n, 3, false, false)?,
+            span("wo", wo, n, 3, false, false)?,
+            span("out", out_pdf as *const f32, n, 1, false, true)?,
+            span("row_status", row_status as *const u32, n, 1, true, true)?,
+        ];
+        disjoint(&spans)?;
+        let b = Batch {
+            material,
+            points: spans[0].map(|s| slice(Some(s))),
+            seed,
+            threads,
+        };
+        b.pdf(
+            slice(spans[1]),
+            slice(spans[2]),
+            slice_mut(spans[3]).unwrap_or_default(),
+            slice_mut(spans[4]),
+        )
     })
 }

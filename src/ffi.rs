@@ -105,8 +105,13 @@ unsafe fn write_error(out: *mut LayeredError, e: &Error) -> LayeredStatus {
     if let Some(f) = e.field {
         c.field = crate::validate::field_cstr(f);
     }
+    // At most 255 bytes, cut at a character boundary so that the C string stays UTF-8.
     let text = e.to_string();
-    for (dst, src) in c.message.iter_mut().zip(text.bytes().take(255)) {
+    let end = (0..=text.len().min(255))
+        .rev()
+        .find(|&i| text.is_char_boundary(i))
+        .unwrap_or(0);
+    for (dst, src) in c.message.iter_mut().zip(text[..end].bytes()) {
         *dst = src as c_char;
     }
     *out = c;

@@ -893,6 +893,32 @@ fn never_panics_on_mangled_input() {
     }
 }
 
+/// A message longer than `LayeredError::message` is cut at a character boundary: the C string
+/// stays NUL-terminated UTF-8 whatever the file's keys hold.
+#[test]
+fn long_messages_stay_utf8() {
+    for pad in 0..4 {
+        let key = format!("{}{}", "x".repeat(pad), "\u{e9}".repeat(200));
+        let text = format!("{{\"layers\": [], \"{key}\": 1}}");
+        let mut out = LayeredMaterial::new();
+        let mut err = LayeredError::default();
+        let s = unsafe {
+            layered::ffi::layered_material_from_json(
+                text.as_ptr() as *const c_char,
+                text.len(),
+                std::ptr::null(),
+                &mut out,
+                &mut err,
+            )
+        };
+        assert_eq!(s, LayeredStatus::JsonSchema);
+        let msg = err.message_cstr().expect("NUL-terminated");
+        let msg = msg.to_str().expect("UTF-8");
+        assert!(msg.len() > 240 && msg.len() <= 255, "{} bytes", msg.len());
+        assert!(msg.contains("\u{e9}\u{e9}"), "{msg}");
+    }
+}
+
 #[test]
 fn c_entry_points() {
     let text = FULL.as_bytes();

@@ -25,7 +25,7 @@ STATUS_NAMES = (
 )
 
 # LayeredEstimator.
-ESTIMATORS = ("unidirectional", "bidirectional", "approximate")
+ESTIMATORS = ("unidirectional", "bidirectional", "approximate", "random_walk")
 
 # LAYERED_SAMPLE_* flags.
 SAMPLE_REFLECTION, SAMPLE_TRANSMISSION, SAMPLE_DELTA, SAMPLE_CAP_HIT = 1, 2, 4, 8

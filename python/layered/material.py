@@ -119,8 +119,8 @@ class Material:
         return m
 
     def with_estimator(self, estimator):
-        """A copy that uses another estimator: "unidirectional", "bidirectional" or
-        "approximate"."""
+        """A copy that uses another estimator: "unidirectional", "bidirectional",
+        "random_walk" or "approximate"."""
         m = self.copy()
         m.estimator = estimator
         return m

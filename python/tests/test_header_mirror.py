@@ -11,7 +11,7 @@ HEADER = (REPO / "include" / "layered.h").read_text()
 
 def fields(struct):
     end = HEADER.index("} %s;" % struct)
-    body = HEADER[HEADER.rindex("typedef struct {", 0, end):end]
+    body = HEADER[HEADER.rindex("typedef struct %s {" % struct, 0, end):end]
     code = "\n".join(line for line in body.splitlines()[1:]
                      if not line.strip().startswith("//"))
     return re.findall(r"(\w+)(?:\[\w+\])?;", code)

@@ -1,4 +1,4 @@
-//! `layered-bench`: speed against accuracy of the layered estimators (issue 4).
+//! `layered-bench`: speed against accuracy of the layered estimators.
 //!
 //! ```sh
 //! cargo run --release --features bench-tools --bin layered-bench -- [--quick] [options]

@@ -24,6 +24,22 @@
 //! the entry has no competitor (`w_B = 1`); after any other vertex it is not made (`w_B = 0`).
 //! Medium vertices use the chain only (the paper's choice).
 //!
+//! **Beyond the paper** (for glossy bases under a rough top, where the paper's method loses to
+//! the bidirectional one): the chain link under the top is reflected backwards by the base
+//! (`Reflected`) and connected to every vertex that sends light down (the entry, medium
+//! vertices, reflections under the top), and reflected once more, backwards by the top
+//! (`Reflected2`), and connected to base vertices. With the chain connection at the base and
+//! the transmission connection at the top these are four strategies for light that bounces on
+//! the base and leaves; `four_weights` is their balance heuristic. Over a clear gap near the
+//! base's specular peak (`off_peak` false) they only cost time and are not used.
+//!
+//! **MIS densities and free flight**: a strategy that samples a direction and then crosses a
+//! scattering gap by free flight reaches the next vertex only if it does not collide, while a
+//! connection carries the transmittance analytically. The densities in the weights include
+//! that crossing probability (`crossing`, grey-medium approximation); any function of the path
+//! keeps the weights a partition of unity, and this one hands dense media's paths to the
+//! strategies that cross them analytically.
+//!
 //! **sample** is a weighted random walk from `wi`: absorption (media, Fresnel, albedo) stays in
 //! the throughput, which is the sample weight, and a path ends by Russian roulette only once
 //! its throughput falls below `ROULETTE_BELOW`. eval's light path does the same after interface

@@ -13,11 +13,14 @@
 #define LAYERED_NO_TEXTURE -1
 
 // Version of the descriptor layout, also encoded in `layered_version()`.
-#define LAYERED_ABI_VERSION 1
+#define LAYERED_ABI_VERSION 2
 
 // `LayeredMaterial::flags`: an opaque stack looks the same from below as from above (thin
 // shells). Without it an opaque stack is black from below. Transmissive stacks ignore it.
 #define LAYERED_FLAG_TWO_SIDED 1
+
+// Most layers of one material whose coverage is textured or strictly between 0 and 1.
+#define LAYERED_MAX_PARTIAL_COVERAGE 6
 
 // `LayeredSample::flags`: the sampled direction lies on the side of `wi` (reflection).
 #define LAYERED_SAMPLE_REFLECTION 1
@@ -187,6 +190,21 @@ typedef struct {
   LayeredParam sigma_t;
   // Medium: Henyey-Greenstein asymmetry in [-0.999, 0.999].
   LayeredParam g;
+  // Rough dielectric/conductor: 1 adds multiple scattering on the microsurface (energy
+  // conserving; eval becomes a stochastic estimate), 0 (the default) single scattering only.
+  // Other values are invalid. Ignored by smooth interfaces and other kinds.
+  uint32_t multiple_scattering;
+  // Dielectric/conductor/diffuse: the fraction in [0, 1] of the surface this interface, and
+  // the media directly below it up to the next interface, cover (default 1). The BSDF is
+  // `c f(with them) + (1 - c) f(without them)`. At most `LAYERED_MAX_PARTIAL_COVERAGE`
+  // layers may have a coverage that is textured or strictly between 0 and 1.
+  LayeredParam coverage;
+  // Dielectric/conductor: thickness in nanometres, in [0, 1e6], of a thin film on the
+  // upper side of the interface (0, the default: no film). Its interference colours the
+  // Fresnel reflectance (RGB: CIE 1931 observer, linear sRGB primaries; see thin_film.rs).
+  LayeredParam film_thickness;
+  // Dielectric/conductor: the film's (real) IOR, in (0, 100] (default 1.5).
+  LayeredParam film_ior;
 } LayeredLayer;
 
 // The layered material. Fill with `layered_material_init()`, then set `num_layers` and

@@ -1,13 +1,15 @@
 //! Safe Rust entry points behind the C ABI: resolve the stack, check directions, run the
 //! estimator, package the results.
 
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 
+use crate::coverage::Cover;
 use crate::descriptor::*;
 use crate::estimator::{self, unidirectional::PathStats};
 use crate::rng::Sampler;
 use crate::stack::{self, Reduce, Stack};
 use crate::status::LayeredStatus;
+use crate::validate;
 use crate::Rgb;
 
 /// Unit direction, or `InvalidDirection` for NaN, infinite or zero-length input.
@@ -39,6 +41,19 @@ fn side(m: &LayeredMaterial, stack: &Stack, wi: Vec3) -> Vec3 {
     }
 }
 
+/// Resolves coverage variant `v` of `cover` into `stack`.
+fn variant(
+    m: &LayeredMaterial,
+    p: &LayeredShadingPoint,
+    cover: &Cover,
+    v: usize,
+    stack: &mut Stack,
+) -> Result<f64, LayeredStatus> {
+    let (absent, w) = cover.variant(v);
+    stack::resolve_variant(m, p, Reduce::All, &mut |_| {}, stack, absent)?;
+    Ok(w)
+}
+
 pub fn eval(
     m: &LayeredMaterial,
     p: &LayeredShadingPoint,
@@ -51,28 +66,78 @@ pub fn eval(
         return Err(LayeredStatus::InvalidArgument);
     }
     let (wi, wo) = (direction(wi)?, direction(wo)?);
+    validate::status(m)?;
+    let cover = Cover::new(m, p)?;
     let mut stack = Stack::new();
-    stack::resolve_into(m, p, Reduce::All, &mut |_| {}, &mut stack)?;
-    if stack.estimator == LayeredEstimator::Bidirectional
-        && estimator::bidirectional::unsupported(&stack)
-    {
-        return Err(LayeredStatus::Unsupported);
-    }
-    let k = side(m, &stack, wi);
-    let (wi, wo) = (wi * k, wo * k);
     let mut out = LayeredEvalStats {
         paths: samples,
         ..Default::default()
     };
-    if !usable(&stack, wi) || !usable(&stack, wo) {
-        return Ok(([0.0; 3], out));
-    }
     let mut rng = Sampler::new(seed);
-    let (f, err, stats, caps) = estimator::eval(&stack, wi, wo, samples, &mut rng);
-    out.vertices = stats.vertices;
-    out.cap_hits = caps;
-    out.std_error = err.to_array();
-    Ok((sanitize(f).to_array(), out))
+    if cover.single() {
+        variant(m, p, &cover, 0, &mut stack)?;
+        let (f, err, stats, caps) = eval_stack(m, &stack, wi, wo, samples, seed, &mut rng)?;
+        out.vertices = stats.vertices;
+        out.cap_hits = caps;
+        out.std_error = err.to_array();
+        return Ok((sanitize(f).to_array(), out));
+    }
+    // Each path evaluates a variant drawn with its weight: count the paths per variant, then
+    // evaluate each drawn variant once with its share, and pool the paths' sums.
+    let mut counts = [0u32; 1 << LAYERED_MAX_PARTIAL_COVERAGE];
+    let mut pick = Sampler::new(crate::rng::mix64(seed ^ 0xC0FE_C0FE));
+    for _ in 0..samples {
+        counts[cover.pick(pick.uniform())] += 1;
+    }
+    let (mut sum, mut sum2) = (DVec3::ZERO, DVec3::ZERO);
+    for (v, &n) in counts[..cover.variants()].iter().enumerate() {
+        if n == 0 {
+            continue;
+        }
+        variant(m, p, &cover, v, &mut stack)?;
+        // Each variant's interfaces get their own stream of walk numbers.
+        let walk_seed = crate::rng::mix64(seed ^ (v as u64 + 1).wrapping_mul(0x9E37_79B9));
+        let (f, err, stats, caps) = eval_stack(m, &stack, wi, wo, n, walk_seed, &mut rng)?;
+        let (f, err, k) = (f.as_dvec3(), err.as_dvec3(), n as f64);
+        sum += f * k;
+        // Back from the standard error to the sum of squares (err^2 = (s2 / n - f^2) / (n - 1)).
+        sum2 += (err * err * (k - 1.0) + f * f) * k;
+        out.vertices += stats.vertices;
+        out.cap_hits += caps;
+    }
+    let n = samples as f64;
+    let mean = sum / n;
+    if samples > 1 {
+        out.std_error = ((sum2 / n - mean * mean).max(DVec3::ZERO) / (n - 1.0))
+            .sqrt()
+            .as_vec3()
+            .to_array();
+    }
+    Ok((sanitize(mean.as_vec3()).to_array(), out))
+}
+
+/// `eval` on one resolved stack.
+fn eval_stack(
+    m: &LayeredMaterial,
+    stack: &Stack,
+    wi: Vec3,
+    wo: Vec3,
+    samples: u32,
+    walk_seed: u64,
+    rng: &mut Sampler,
+) -> Result<(Rgb, Rgb, PathStats, u32), LayeredStatus> {
+    if stack.estimator == LayeredEstimator::Bidirectional
+        && estimator::bidirectional::unsupported(stack)
+    {
+        return Err(LayeredStatus::Unsupported);
+    }
+    let k = side(m, stack, wi);
+    let (wi, wo) = (wi * k, wo * k);
+    if !usable(stack, wi) || !usable(stack, wo) {
+        return Ok((Rgb::ZERO, Rgb::ZERO, PathStats::default(), 0));
+    }
+    stack.seed(walk_seed);
+    Ok(estimator::eval(stack, wi, wo, samples, rng))
 }
 
 pub fn sample(
@@ -82,15 +147,24 @@ pub fn sample(
     seed: u64,
 ) -> Result<LayeredSample, LayeredStatus> {
     let wi = direction(wi)?;
+    validate::status(m)?;
+    let cover = Cover::new(m, p)?;
     let mut stack = Stack::new();
-    stack::resolve_into(m, p, Reduce::All, &mut |_| {}, &mut stack)?;
+    let mut rng = Sampler::new(seed);
+    // One variant per sample, drawn with its weight (unbiased for the mixture's weight).
+    let v = if cover.single() {
+        0
+    } else {
+        cover.pick(rng.uniform())
+    };
+    variant(m, p, &cover, v, &mut stack)?;
     let k = side(m, &stack, wi);
     let wi = wi * k;
     let none = LayeredSample::default();
     if !usable(&stack, wi) {
         return Ok(none);
     }
-    let mut rng = Sampler::new(seed);
+    stack.seed(seed);
     let mut stats = PathStats::default();
     let Some((wo, weight, delta)) = estimator::sample(&stack, wi, &mut rng, &mut stats) else {
         return Ok(LayeredSample {
@@ -118,14 +192,17 @@ pub fn sample(
     if stats.cap_hit {
         flags |= LAYERED_SAMPLE_CAP_HIT;
     }
+    let pdf = if delta {
+        0.0
+    } else if cover.single() {
+        finite_or_zero(estimator::pdf(&stack, wi, wo))
+    } else {
+        mixture_pdf(m, p, &cover, (wi * k).to_array(), (wo * k).to_array())?
+    };
     Ok(LayeredSample {
         wo: (wo * k).to_array(),
         weight: weight.to_array(),
-        pdf: if delta {
-            0.0
-        } else {
-            finite_or_zero(estimator::pdf(&stack, wi, wo))
-        },
+        pdf,
         flags,
     })
 }
@@ -138,14 +215,31 @@ pub fn pdf(
     _seed: u64,
 ) -> Result<f32, LayeredStatus> {
     let (wi, wo) = (direction(wi)?, direction(wo)?);
+    validate::status(m)?;
+    let cover = Cover::new(m, p)?;
+    mixture_pdf(m, p, &cover, wi.to_array(), wo.to_array())
+}
+
+/// The density over all coverage variants, each weighted by its share of the surface.
+fn mixture_pdf(
+    m: &LayeredMaterial,
+    p: &LayeredShadingPoint,
+    cover: &Cover,
+    wi: [f32; 3],
+    wo: [f32; 3],
+) -> Result<f32, LayeredStatus> {
+    let (wi, wo) = (Vec3::from_array(wi), Vec3::from_array(wo));
     let mut stack = Stack::new();
-    stack::resolve_into(m, p, Reduce::All, &mut |_| {}, &mut stack)?;
-    let k = side(m, &stack, wi);
-    let (wi, wo) = (wi * k, wo * k);
-    if !usable(&stack, wi) || !usable(&stack, wo) {
-        return Ok(0.0);
+    let mut total = 0.0f64;
+    for v in 0..cover.variants() {
+        let w = variant(m, p, cover, v, &mut stack)?;
+        let k = side(m, &stack, wi);
+        let (wi, wo) = (wi * k, wo * k);
+        if usable(&stack, wi) && usable(&stack, wo) {
+            total += w * finite_or_zero(estimator::pdf(&stack, wi, wo)) as f64;
+        }
     }
-    Ok(finite_or_zero(estimator::pdf(&stack, wi, wo)))
+    Ok(finite_or_zero(total as f32))
 }
 
 /// A density that underflowed or overflowed (degenerate but legal IORs) becomes 0.

@@ -11,7 +11,7 @@ pub const LAYERED_MAX_LAYERS: usize = 64;
 pub const LAYERED_NO_TEXTURE: i32 = -1;
 
 /// Version of the descriptor layout, also encoded in `layered_version()`.
-pub const LAYERED_ABI_VERSION: u32 = 1;
+pub const LAYERED_ABI_VERSION: u32 = 2;
 
 /// Kind of one entry of the stack (`LayeredLayer::kind`).
 #[repr(u32)]
@@ -126,7 +126,25 @@ pub struct LayeredLayer {
     pub sigma_t: LayeredParam,
     /// Medium: Henyey-Greenstein asymmetry in [-0.999, 0.999].
     pub g: LayeredParam,
+    /// Rough dielectric/conductor: 1 adds multiple scattering on the microsurface (energy
+    /// conserving; eval becomes a stochastic estimate), 0 (the default) single scattering only.
+    /// Other values are invalid. Ignored by smooth interfaces and other kinds.
+    pub multiple_scattering: u32,
+    /// Dielectric/conductor/diffuse: the fraction in [0, 1] of the surface this interface, and
+    /// the media directly below it up to the next interface, cover (default 1). The BSDF is
+    /// `c f(with them) + (1 - c) f(without them)`. At most `LAYERED_MAX_PARTIAL_COVERAGE`
+    /// layers may have a coverage that is textured or strictly between 0 and 1.
+    pub coverage: LayeredParam,
+    /// Dielectric/conductor: thickness in nanometres, in [0, 1e6], of a thin film on the
+    /// upper side of the interface (0, the default: no film). Its interference colours the
+    /// Fresnel reflectance (RGB: CIE 1931 observer, linear sRGB primaries; see thin_film.rs).
+    pub film_thickness: LayeredParam,
+    /// Dielectric/conductor: the film's (real) IOR, in (0, 100] (default 1.5).
+    pub film_ior: LayeredParam,
 }
+
+/// Most layers of one material whose coverage is textured or strictly between 0 and 1.
+pub const LAYERED_MAX_PARTIAL_COVERAGE: usize = 6;
 
 /// Argument of the texture callback.
 #[repr(C)]
@@ -267,6 +285,10 @@ impl LayeredLayer {
             thickness: LayeredParam::constant(1.0),
             sigma_t: LayeredParam::constant(1.0),
             g: LayeredParam::constant(0.0),
+            multiple_scattering: 0,
+            coverage: LayeredParam::constant(1.0),
+            film_thickness: LayeredParam::constant(0.0),
+            film_ior: LayeredParam::constant(1.5),
         }
     }
 }

@@ -15,6 +15,8 @@ use std::f32::consts::PI;
 use crate::frame::Frame;
 use crate::fresnel;
 use crate::microfacet::{reflect, refract, Ggx};
+use crate::microfacet_ms::{self as ms, Facet, WalkRng};
+use crate::thin_film::{self, Film};
 use crate::Rgb;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -27,7 +29,7 @@ pub enum Kind {
     Diffuse { albedo: Rgb },
 }
 
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Interface {
     pub kind: Kind,
     pub ggx: Ggx,
@@ -38,6 +40,16 @@ pub struct Interface {
     pub frame: Option<Frame>,
     pub eta_above: f32,
     pub eta_below: f32,
+    /// Multiple scattering on the microsurface (rough dielectrics and conductors only; see
+    /// `microfacet_ms.rs`): `eval` adds an unbiased estimate of scattering orders 2 and up, and
+    /// `sample` draws from a mixture of the single-scattering sampler and a cosine lobe with
+    /// the exact density `pdf`, weighted by that estimate.
+    pub ms: bool,
+    /// Random numbers of the multiple-scattering walk (seeded by `Stack::seed`).
+    pub rng: WalkRng,
+    /// A thin film on the upper side (dielectrics and conductors): its interference replaces
+    /// the Fresnel reflectance (RGB; see `thin_film.rs`).
+    pub film: Option<Film>,
 }
 
 /// A sampled direction: `weight = fc / pdf`. Delta lobes have `pdf = inf` and `weight` the
@@ -109,7 +121,34 @@ impl Interface {
         (same_side(a, la) && same_side(b, lb)).then_some((la, lb))
     }
 
-    /// Projected BSDF fc(a -> b) = f(a -> b) |cos b| (non-delta part).
+    /// Dielectric reflectance at a facet for light on the side `above` at `cos` (> 0) to the
+    /// facet: per channel with a thin film.
+    #[inline]
+    fn fresnel_d(&self, cos: f32, above: bool) -> Rgb {
+        match &self.film {
+            Some(f) => thin_film::dielectric(f, cos, above, self.eta_above, self.eta_below),
+            None => {
+                let eta = if above {
+                    self.eta_below / self.eta_above
+                } else {
+                    self.eta_above / self.eta_below
+                };
+                Rgb::splat(fresnel::dielectric(cos, eta))
+            }
+        }
+    }
+
+    /// Conductor reflectance at a facet (`eta`, `k` relative to the IOR above).
+    #[inline]
+    fn fresnel_c(&self, cos: f32, eta: Rgb, k: Rgb) -> Rgb {
+        match &self.film {
+            Some(f) => thin_film::conductor(f, cos, self.eta_above, eta, k),
+            None => fresnel::conductor(cos, eta, k),
+        }
+    }
+
+    /// Projected BSDF fc(a -> b) = f(a -> b) |cos b| (non-delta part). With multiple
+    /// scattering this is an unbiased estimate (each call draws a fresh walk).
     pub fn eval(&self, a: Vec3, b: Vec3) -> Rgb {
         if self.smooth {
             return Rgb::ZERO;
@@ -117,15 +156,54 @@ impl Interface {
         let Some((a, b)) = self.local_pair(a, b) else {
             return Rgb::ZERO;
         };
+        self.eval_local(a, b)
+    }
+
+    /// Whether `eval` is a stochastic estimate rather than a closed form.
+    #[inline]
+    pub fn stochastic(&self) -> bool {
+        self.ms
+    }
+
+    /// The microfacet of the multiple-scattering walk (rough dielectrics and conductors).
+    fn facet(&self) -> Option<Facet> {
+        match self.kind {
+            _ if !self.ms || self.smooth => None,
+            Kind::Dielectric => Some(Facet::Dielectric {
+                eta_above: self.eta_above,
+                eta_below: self.eta_below,
+                film: self.film,
+            }),
+            Kind::Conductor { eta, k } => Some(Facet::Conductor {
+                eta,
+                k,
+                eta_above: self.eta_above,
+                film: self.film,
+            }),
+            Kind::Diffuse { .. } => None,
+        }
+    }
+
+    /// `eval` in the micro-frame.
+    fn eval_local(&self, a: Vec3, b: Vec3) -> Rgb {
+        let single = self.eval_single(a, b);
+        match self.facet() {
+            Some(facet) => single + facet.multiple(&self.ggx, a, b, &self.rng),
+            None => single,
+        }
+    }
+
+    /// Single scattering (the whole BSDF without multiple scattering), micro-frame.
+    fn eval_single(&self, a: Vec3, b: Vec3) -> Rgb {
         let f = match self.kind {
-            Kind::Dielectric => Rgb::splat(self.dielectric_f(a, b)),
+            Kind::Dielectric => self.dielectric_f(a, b),
             Kind::Conductor { eta, k } => {
                 if a.z <= 0.0 || b.z <= 0.0 {
                     return Rgb::ZERO;
                 }
                 let h = (a + b).normalize();
                 let g = self.ggx.d(h) * self.ggx.g2(a, b) / (4.0 * a.z * b.z);
-                fresnel::conductor(a.dot(h), eta, k) * g
+                self.fresnel_c(a.dot(h), eta, k) * g
             }
             Kind::Diffuse { albedo } => {
                 if a.z <= 0.0 || b.z <= 0.0 {
@@ -137,11 +215,11 @@ impl Interface {
         f * b.z.abs()
     }
 
-    fn dielectric_f(&self, a: Vec3, b: Vec3) -> f32 {
+    fn dielectric_f(&self, a: Vec3, b: Vec3) -> Rgb {
         let (eta_a, eta_b) = self.etas(a);
         let (az, bz) = (a.z.abs(), b.z.abs());
         if az == 0.0 || bz == 0.0 {
-            return 0.0;
+            return Rgb::ZERO;
         }
         if a.z * b.z > 0.0 {
             let mut h = (a + b).normalize();
@@ -150,22 +228,28 @@ impl Interface {
             }
             let (ah, bh) = (a.dot(h), b.dot(h));
             if ah * a.z <= 0.0 || bh * b.z <= 0.0 {
-                return 0.0;
+                return Rgb::ZERO;
             }
-            let f = fresnel::dielectric(ah.abs(), eta_b / eta_a);
-            f * self.ggx.d(h) * self.ggx.g2(a, b) / (4.0 * az * bz)
+            let f = self.fresnel_d(ah.abs(), a.z > 0.0);
+            f * (self.ggx.d(h) * self.ggx.g2(a, b) / (4.0 * az * bz))
         } else {
             let Some(h) = transmission_half(a, b, eta_a, eta_b) else {
-                return 0.0;
+                return Rgb::ZERO;
             };
             let (ah, bh) = (a.dot(h), b.dot(h));
             if ah * a.z <= 0.0 || bh * b.z <= 0.0 {
-                return 0.0;
+                return Rgb::ZERO;
             }
             let denom = eta_a * ah + eta_b * bh;
-            let f = fresnel::dielectric(ah.abs(), eta_b / eta_a);
-            eta_b * eta_b * (1.0 - f) * self.ggx.d(h) * self.ggx.g2(a, b) * (ah * bh).abs()
-                / (az * bz * denom * denom)
+            let f = self.fresnel_d(ah.abs(), a.z > 0.0);
+            // With multiple scattering, the masking of the walk's own single scattering.
+            let g = if self.ms {
+                Facet::single_masking(&self.ggx, a, b)
+            } else {
+                self.ggx.g2(a, b)
+            };
+            (Rgb::ONE - f)
+                * (eta_b * eta_b * self.ggx.d(h) * g * (ah * bh).abs() / (az * bz * denom * denom))
         }
     }
 
@@ -177,9 +261,73 @@ impl Interface {
         let Some((a, b)) = self.local_pair(a, b) else {
             return 0.0;
         };
-        match self.kind {
+        self.pdf_local(a, b)
+    }
+
+    /// `pdf` in the micro-frame: with multiple scattering, the mixture of the single-scattering
+    /// sampler and the cosine lobe.
+    fn pdf_local(&self, a: Vec3, b: Vec3) -> f32 {
+        let single = self.pdf_single(a, b);
+        if self.facet().is_none() {
+            return single;
+        }
+        let m = ms::lobe_share(&self.ggx, a);
+        (1.0 - m) * single + m * self.lobe_pdf(a, b)
+    }
+
+    /// The multiple-scattering lobe's glossy half: the single-scattering sampler of a rougher
+    /// surface (light that scattered several times spreads wider than once).
+    fn wide(&self) -> Interface {
+        let r = |a: f32| (2.0 * a + 0.05).min(1.0);
+        Interface {
+            ggx: Ggx::new(r(self.ggx.ax), r(self.ggx.ay)),
+            ms: false,
+            ..self.clone()
+        }
+    }
+
+    /// Density of the multiple-scattering lobe of the mixture (micro-frame): the wider glossy
+    /// sampler and a uniform hemisphere (whose support is every direction: multiply scattered
+    /// light keeps its projected BSDF up to grazing angles, where a cosine lobe would vanish),
+    /// half and half.
+    fn lobe_pdf(&self, a: Vec3, b: Vec3) -> f32 {
+        let cos = if b.z == 0.0 { 0.0 } else { 0.5 / PI };
+        let diffuse = match self.kind {
             Kind::Dielectric => {
                 let (eta_a, eta_b) = self.etas(a);
+                let r = ms::lobe_reflect(a, eta_b / eta_a);
+                if a.z * b.z > 0.0 {
+                    r * cos
+                } else {
+                    (1.0 - r) * cos
+                }
+            }
+            _ if a.z > 0.0 && b.z > 0.0 => cos,
+            _ => 0.0,
+        };
+        0.5 * (diffuse + self.wide().pdf_single(a, b))
+    }
+
+    /// Samples the multiple-scattering lobe (micro-frame); `u[2]` picks the side of a dielectric.
+    fn lobe_sample(&self, a: Vec3, u: [f32; 3]) -> Option<Vec3> {
+        if self.rng.uniform() < 0.5 {
+            return self.wide().sample_single(a, u).map(|s| s.0);
+        }
+        let d = uniform_hemisphere([u[0], u[1]]);
+        let up = match self.kind {
+            Kind::Dielectric => {
+                let (eta_a, eta_b) = self.etas(a);
+                (u[2] < ms::lobe_reflect(a, eta_b / eta_a)) == (a.z > 0.0)
+            }
+            _ => true,
+        };
+        Some(if up { d } else { -d })
+    }
+
+    /// Density of the single-scattering sampler (micro-frame).
+    fn pdf_single(&self, a: Vec3, b: Vec3) -> f32 {
+        match self.kind {
+            Kind::Dielectric => {
                 if a.z * b.z > 0.0 {
                     let mut h = (a + b).normalize();
                     if h.z < 0.0 {
@@ -189,7 +337,7 @@ impl Interface {
                     if ah * a.z <= 0.0 || b.dot(h) * b.z <= 0.0 {
                         return 0.0;
                     }
-                    let f = fresnel::dielectric(ah.abs(), eta_b / eta_a);
+                    let f = mean(self.fresnel_d(ah.abs(), a.z > 0.0));
                     self.ggx.d_visible(a, h) / (4.0 * ah.abs()) * f
                 } else {
                     let Some((p, f)) = self.transmission_pdf_local(a, b) else {
@@ -216,7 +364,8 @@ impl Interface {
     }
 
     /// (density of the refracted direction `b` given a visible normal sampled from `a`,
-    /// Fresnel reflectance at that normal), local frame.
+    /// Fresnel reflectance at that normal (the mean over channels with a film: the sampler's
+    /// probability of reflecting)), local frame.
     fn transmission_pdf_local(&self, a: Vec3, b: Vec3) -> Option<(f32, f32)> {
         let (eta_a, eta_b) = self.etas(a);
         let h = transmission_half(a, b, eta_a, eta_b)?;
@@ -228,12 +377,40 @@ impl Interface {
         let jac = eta_b * eta_b * bh.abs() / (denom * denom);
         Some((
             self.ggx.d_visible(a, h) * jac,
-            fresnel::dielectric(ah.abs(), eta_b / eta_a),
+            mean(self.fresnel_d(ah.abs(), a.z > 0.0)),
         ))
     }
 
-    /// Samples `b` given light arriving from `a` (`u`: three uniforms).
+    /// Samples `b` given light arriving from `a` (`u`: three uniforms). `weight` is exact in
+    /// expectation; `pdf` equals `pdf(a, b)`. With multiple scattering the direction comes from
+    /// the microsurface walk itself (weight: its throughput, 1 for a dielectric) and `pdf` is
+    /// then the density of `sample_exact`, a stand-in for the walk's density that is fine for
+    /// MIS weights; a caller that divides `eval` by `pdf` must use `sample_exact`.
     pub fn sample(&self, a: Vec3, u: [f32; 3]) -> Option<Scatter> {
+        let Some(facet) = self.facet() else {
+            return self.sample_exact(a, u);
+        };
+        let la = self.local(a);
+        if !same_side(a, la) {
+            return None;
+        }
+        let (lb, weight) = facet.sample(&self.ggx, la, &self.rng)?;
+        let b = self.world(lb);
+        let pdf = self.pdf_local(la, lb);
+        if !same_side(b, lb) || !(pdf > 0.0) {
+            return None;
+        }
+        Some(Scatter {
+            dir: b,
+            weight,
+            pdf,
+        })
+    }
+
+    /// As `sample`, but `pdf` is always the exact density of the sampled direction and
+    /// `weight = eval / pdf` (with multiple scattering: the mixture of the single-scattering
+    /// sampler and a wider lobe, weighted by the walk's estimate of the BSDF).
+    pub fn sample_exact(&self, a: Vec3, u: [f32; 3]) -> Option<Scatter> {
         let la = self.local(a);
         if !same_side(a, la) {
             return None;
@@ -241,48 +418,18 @@ impl Interface {
         if self.smooth {
             return self.sample_smooth(la, u[2], false);
         }
-        let (lb, weight, pdf) = match self.kind {
-            Kind::Dielectric => {
-                let (eta_a, eta_b) = self.etas(la);
-                let h = self.ggx.sample_visible(la, [u[0], u[1]]);
-                let ah = la.dot(h);
-                let f = fresnel::dielectric(ah.abs(), eta_b / eta_a);
-                // Shared by pdf and weight: Lambda(a) and the visible-normal density.
-                let lam_a = self.ggx.lambda(la);
-                let vis = ah.abs() * self.ggx.d(h) / ((1.0 + lam_a) * la.z.abs());
-                let (lb, pdf) = if u[2] < f {
-                    let lb = reflect(la, h);
-                    if lb.z * la.z <= 0.0 {
-                        return None;
-                    }
-                    (lb, vis / (4.0 * ah.abs()) * f)
-                } else {
-                    let (lb, jac) = refract_through(la, h, eta_a, eta_b)?;
-                    (lb, vis * jac * (1.0 - f))
-                };
-                let g2_over_g1 = (1.0 + lam_a) / (1.0 + lam_a + self.ggx.lambda(lb));
-                (lb, Rgb::splat(g2_over_g1), pdf)
-            }
-            Kind::Conductor { eta, k } => {
-                if la.z <= 0.0 {
-                    return None;
-                }
-                let h = self.ggx.sample_visible(la, [u[0], u[1]]);
-                let lb = reflect(la, h);
-                if lb.z <= 0.0 {
-                    return None;
-                }
-                let ah = la.dot(h);
-                let w = fresnel::conductor(ah, eta, k) * (self.ggx.g2(la, lb) / self.ggx.g1(la));
-                (lb, w, self.ggx.d_visible(la, h) / (4.0 * ah))
-            }
-            Kind::Diffuse { albedo } => {
-                if la.z <= 0.0 {
-                    return None;
-                }
-                let lb = cosine_hemisphere([u[0], u[1]]);
-                (lb, albedo, lb.z / PI)
-            }
+        let (lb, weight, pdf) = if self.facet().is_some() {
+            // The mixture: the lobe with probability m, else the single-scattering sampler;
+            // the weight is the (estimated) BSDF over the mixture's exact density.
+            let lb = if self.rng.uniform() < ms::lobe_share(&self.ggx, la) {
+                self.lobe_sample(la, u)?
+            } else {
+                self.sample_single(la, u)?.0
+            };
+            let pdf = self.pdf_local(la, lb);
+            (lb, self.eval_local(la, lb) / pdf, pdf)
+        } else {
+            self.sample_single(la, u)?
         };
         let b = self.world(lb);
         if !same_side(b, lb) || !(pdf > 0.0) {
@@ -295,9 +442,85 @@ impl Interface {
         })
     }
 
+    /// The single-scattering sampler (micro-frame): direction, weight and density.
+    fn sample_single(&self, la: Vec3, u: [f32; 3]) -> Option<(Vec3, Rgb, f32)> {
+        Some(match self.kind {
+            Kind::Dielectric => {
+                let (eta_a, eta_b) = self.etas(la);
+                let h = self.ggx.sample_visible(la, [u[0], u[1]]);
+                let ah = la.dot(h);
+                // Reflect with the channels' mean reflectance (a film makes it RGB).
+                let fr = self.fresnel_d(ah.abs(), la.z > 0.0);
+                let f = mean(fr);
+                // Shared by pdf and weight: Lambda(a) and the visible-normal density.
+                let lam_a = self.ggx.lambda(la);
+                let vis = ah.abs() * self.ggx.d(h) / ((1.0 + lam_a) * la.z.abs());
+                let (lb, pdf, tint) = if u[2] < f {
+                    let lb = reflect(la, h);
+                    if lb.z * la.z <= 0.0 {
+                        return None;
+                    }
+                    (lb, vis / (4.0 * ah.abs()) * f, fr / f)
+                } else {
+                    let (lb, jac) = refract_through(la, h, eta_a, eta_b)?;
+                    (lb, vis * jac * (1.0 - f), (Rgb::ONE - fr) / (1.0 - f))
+                };
+                let g2_over_g1 = (1.0 + lam_a) / (1.0 + lam_a + self.ggx.lambda(lb));
+                (lb, tint * g2_over_g1, pdf)
+            }
+            Kind::Conductor { eta, k } => {
+                if la.z <= 0.0 {
+                    return None;
+                }
+                let h = self.ggx.sample_visible(la, [u[0], u[1]]);
+                let lb = reflect(la, h);
+                if lb.z <= 0.0 {
+                    return None;
+                }
+                let ah = la.dot(h);
+                let w = self.fresnel_c(ah, eta, k) * (self.ggx.g2(la, lb) / self.ggx.g1(la));
+                (lb, w, self.ggx.d_visible(la, h) / (4.0 * ah))
+            }
+            Kind::Diffuse { albedo } => {
+                if la.z <= 0.0 {
+                    return None;
+                }
+                let lb = cosine_hemisphere([u[0], u[1]]);
+                (lb, albedo, lb.z / PI)
+            }
+        })
+    }
+
     /// Samples a transmitted direction only (dielectrics): `weight = fc / pdf` where `pdf` is the
-    /// density of this forced-transmission sampler (no 1 - F selection probability).
+    /// density of this forced-transmission sampler (no 1 - F selection probability). With
+    /// multiple scattering, as in `sample`: the walk (None when it reflects), and `pdf` the
+    /// density of `sample_transmission_exact`.
     pub fn sample_transmission(&self, a: Vec3, u: [f32; 2]) -> Option<Scatter> {
+        let Some(facet) = self.facet().filter(|_| !self.is_opaque()) else {
+            return self.sample_transmission_exact(a, u);
+        };
+        let la = self.local(a);
+        if !same_side(a, la) {
+            return None;
+        }
+        let (lb, weight) = facet.sample(&self.ggx, la, &self.rng)?;
+        if lb.z * la.z >= 0.0 {
+            return None;
+        }
+        let b = self.world(lb);
+        let pdf = self.pdf_t_local(la, lb);
+        if !same_side(b, lb) || !(pdf > 0.0) {
+            return None;
+        }
+        Some(Scatter {
+            dir: b,
+            weight,
+            pdf,
+        })
+    }
+
+    /// As `sample_transmission`, with the exact density (see `sample_exact`).
+    pub fn sample_transmission_exact(&self, a: Vec3, u: [f32; 2]) -> Option<Scatter> {
         if self.is_opaque() {
             return None;
         }
@@ -308,23 +531,53 @@ impl Interface {
         if self.smooth {
             return self.sample_smooth(la, 1.0, true);
         }
-        let (eta_a, eta_b) = self.etas(la);
-        let h = self.ggx.sample_visible(la, u);
-        let ah = la.dot(h);
-        let f = fresnel::dielectric(ah.abs(), eta_b / eta_a);
-        let (lb, jac) = refract_through(la, h, eta_a, eta_b)?;
-        let lam_a = self.ggx.lambda(la);
-        let pdf = ah.abs() * self.ggx.d(h) / ((1.0 + lam_a) * la.z.abs()) * jac;
+        let (lb, weight, pdf) = if self.facet().is_some() {
+            // The transmitted halves of the mixture's two lobes, renormalised by `pdf_t_local`.
+            let m = ms::lobe_share(&self.ggx, la);
+            let lb = if self.rng.uniform() < m {
+                let d = uniform_hemisphere(u);
+                if la.z > 0.0 {
+                    -d
+                } else {
+                    d
+                }
+            } else {
+                let h = self.ggx.sample_visible(la, u);
+                let (eta_a, eta_b) = self.etas(la);
+                refract_through(la, h, eta_a, eta_b)?.0
+            };
+            let pdf = self.pdf_t_local(la, lb);
+            (lb, self.eval_local(la, lb) / pdf, pdf)
+        } else {
+            let (eta_a, eta_b) = self.etas(la);
+            let h = self.ggx.sample_visible(la, u);
+            let ah = la.dot(h);
+            let f = self.fresnel_d(ah.abs(), la.z > 0.0);
+            let (lb, jac) = refract_through(la, h, eta_a, eta_b)?;
+            let lam_a = self.ggx.lambda(la);
+            let pdf = ah.abs() * self.ggx.d(h) / ((1.0 + lam_a) * la.z.abs()) * jac;
+            let w = (Rgb::ONE - f) * ((1.0 + lam_a) / (1.0 + lam_a + self.ggx.lambda(lb)));
+            (lb, w, pdf)
+        };
         let b = self.world(lb);
         if !same_side(b, lb) || !(pdf > 0.0) {
             return None;
         }
-        let w = (1.0 - f) * (1.0 + lam_a) / (1.0 + lam_a + self.ggx.lambda(lb));
         Some(Scatter {
             dir: b,
-            weight: Rgb::splat(w),
+            weight,
             pdf,
         })
+    }
+
+    /// Density of `sample_transmission` in the micro-frame (`a`, `b` on opposite sides).
+    fn pdf_t_local(&self, la: Vec3, lb: Vec3) -> f32 {
+        let single = self.transmission_pdf_local(la, lb).map_or(0.0, |(p, _)| p);
+        if self.facet().is_none() {
+            return single;
+        }
+        let m = ms::lobe_share(&self.ggx, la);
+        (1.0 - m) * single + m * 0.5 / PI
     }
 
     /// The delta lobes (local `la`): reflection with probability F (`forced_t`: never, and the
@@ -334,17 +587,21 @@ impl Interface {
         let (lb, weight) = match self.kind {
             Kind::Dielectric => {
                 let (eta_a, eta_b) = self.etas(la);
-                let f = fresnel::dielectric(la.z.abs(), eta_b / eta_a);
+                let fr = self.fresnel_d(la.z.abs(), la.z > 0.0);
+                let f = mean(fr);
                 if forced_t {
-                    (refract(la, Vec3::Z, eta_b / eta_a)?, Rgb::splat(1.0 - f))
+                    (refract(la, Vec3::Z, eta_b / eta_a)?, Rgb::ONE - fr)
                 } else if u < f {
-                    (mirror, Rgb::ONE)
+                    (mirror, fr / f)
                 } else {
-                    (refract(la, Vec3::Z, eta_b / eta_a)?, Rgb::ONE)
+                    (
+                        refract(la, Vec3::Z, eta_b / eta_a)?,
+                        (Rgb::ONE - fr) / (1.0 - f),
+                    )
                 }
             }
             Kind::Conductor { eta, k } if la.z > 0.0 && !forced_t => {
-                (mirror, fresnel::conductor(la.z, eta, k))
+                (mirror, self.fresnel_c(la.z, eta, k))
             }
             _ => return None,
         };
@@ -359,7 +616,7 @@ impl Interface {
     /// A step of the next-event chain: given the direction `u` light leaves along (pointing away
     /// on its side), samples where it came from on the other side by refracting `u`.
     pub fn chain_step(&self, u: Vec3, r: [f32; 2]) -> Option<ChainStep> {
-        let s = self.sample_transmission(u, r)?;
+        let s = self.sample_transmission_exact(u, r)?;
         if !s.is_delta() {
             return Some(ChainStep {
                 dir: s.dir,
@@ -384,12 +641,16 @@ impl Interface {
             return 0.0;
         }
         match self.local_pair(a, b) {
-            Some((la, lb)) if la.z * lb.z < 0.0 => {
-                self.transmission_pdf_local(la, lb).map_or(0.0, |(p, _)| p)
-            }
+            Some((la, lb)) if la.z * lb.z < 0.0 => self.pdf_t_local(la, lb),
             _ => 0.0,
         }
     }
+}
+
+/// Mean over the channels: the probability with which an RGB reflectance picks reflection.
+#[inline]
+fn mean(f: Rgb) -> f32 {
+    (f.x + f.y + f.z) * (1.0 / 3.0)
 }
 
 /// Refracts `a` through the sampled microfacet `h` (IORs `eta_a` on `a`'s side, `eta_b`
@@ -416,6 +677,14 @@ fn transmission_half(a: Vec3, b: Vec3, eta_a: f32, eta_b: f32) -> Option<Vec3> {
     }
     let h = h / len2.sqrt();
     Some(if h.z < 0.0 { -h } else { h })
+}
+
+/// Uniform direction in the upper hemisphere (density 1 / (2 pi)).
+pub fn uniform_hemisphere(u: [f32; 2]) -> Vec3 {
+    let z = 1.0 - u[0];
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let phi = 2.0 * PI * u[1];
+    Vec3::new(r * phi.cos(), r * phi.sin(), z)
 }
 
 /// Cosine-weighted direction in the upper hemisphere (concentric disk mapping).

@@ -26,11 +26,14 @@
 //!
 //! | layer | required keys | optional keys |
 //! |---|---|---|
-//! | `{"interface": "dielectric", ...}` | `ior` (scalar), `alpha` | `normal_map` |
-//! | `{"interface": "conductor", ...}` | `eta` (RGB), `k` (RGB), `alpha` | `normal_map` |
-//! | `{"interface": "diffuse", ...}` | `albedo` (RGB) | `normal_map` |
+//! | `{"interface": "dielectric", ...}` | `ior` (scalar), `alpha` | `normal_map`, `multiple_scattering` (bool), `coverage` (scalar), `thin_film` |
+//! | `{"interface": "conductor", ...}` | `eta` (RGB), `k` (RGB), `alpha` | `normal_map`, `multiple_scattering` (bool), `coverage` (scalar), `thin_film` |
+//! | `{"interface": "diffuse", ...}` | `albedo` (RGB) | `normal_map`, `coverage` (scalar) |
 //! | `{"interface": "null"}` | | |
 //! | `{"medium": {...}}` | `thickness` (scalar), `sigma_t` (RGB), `albedo` (RGB) | `g` (scalar, default 0) |
+//!
+//! `thin_film` is `{"thickness_nm": d, "ior": n}` (both required scalars, either may be a
+//! texture): a film of thickness `d` nanometres on the upper side of the interface.
 //!
 //! Material keys: `layers` (required), `exterior_ior` (default 1.0), `estimator` (default
 //! `"unidirectional"`, the only one so far). A scalar is a number; an RGB value is a number
@@ -69,13 +72,31 @@ const INTERFACES: &[(&str, LayeredLayerKind)] = &[
 const MATERIAL_KEYS: &[&str] = &["exterior_ior", "estimator", "two_sided", "layers"];
 const LIBRARY_KEYS: &[&str] = &["textures", "materials"];
 const MEDIUM_KEYS: &[&str] = &["thickness", "sigma_t", "albedo", "g"];
+const FILM_KEYS: &[&str] = &["thickness_nm", "ior"];
 
 /// Keys of an interface layer object of the given kind (besides `"interface"`).
 fn interface_keys(kind: LayeredLayerKind) -> &'static [&'static str] {
     match kind {
-        LayeredLayerKind::Dielectric => &["interface", "ior", "alpha", "normal_map"],
-        LayeredLayerKind::Conductor => &["interface", "eta", "k", "alpha", "normal_map"],
-        LayeredLayerKind::Diffuse => &["interface", "albedo", "normal_map"],
+        LayeredLayerKind::Dielectric => &[
+            "interface",
+            "ior",
+            "alpha",
+            "normal_map",
+            "multiple_scattering",
+            "coverage",
+            "thin_film",
+        ],
+        LayeredLayerKind::Conductor => &[
+            "interface",
+            "eta",
+            "k",
+            "alpha",
+            "normal_map",
+            "multiple_scattering",
+            "coverage",
+            "thin_film",
+        ],
+        LayeredLayerKind::Diffuse => &["interface", "albedo", "normal_map", "coverage"],
         LayeredLayerKind::Null | LayeredLayerKind::Medium => &["interface"],
     }
 }
@@ -482,6 +503,15 @@ impl Loader<'_> {
                 }
             }
             "kind" => path.push(Seg::Key("interface".into())),
+            "film_thickness" | "film_ior" if obj.contains_key("thin_film") => {
+                path.push(Seg::Key("thin_film".into()));
+                let key = if field == "film_ior" {
+                    "ior"
+                } else {
+                    "thickness_nm"
+                };
+                path.push(Seg::Key(key.into()));
+            }
             f if obj.contains_key(f) => {
                 path.push(Seg::Key(f.into()));
                 channel(obj.get(f), &mut path);
@@ -626,6 +656,58 @@ impl Loader<'_> {
                 layer.albedo = self.required(obj, "albedo", Shape::Rgb, li, path, &what)?;
             }
             LayeredLayerKind::Null | LayeredLayerKind::Medium => {}
+        }
+        if let Some(x) = obj.get("thin_film") {
+            let fpath = join(path, &[Seg::Key("thin_film".into())]);
+            let Value::Object(film) = x else {
+                return Err(self.err(
+                    LayeredStatus::JsonSchema,
+                    li,
+                    Some("thin_film"),
+                    &fpath,
+                    false,
+                    format!(
+                        "\"thin_film\" must be an object {{\"thickness_nm\", \"ior\"}}, found {}",
+                        type_name(x)
+                    ),
+                ));
+            };
+            self.check_keys(film, FILM_KEYS, li, &fpath, "a thin film")?;
+            layer.film_thickness = self.required(
+                film,
+                "thickness_nm",
+                Shape::Scalar,
+                li,
+                &fpath,
+                "a thin film",
+            )?;
+            layer.film_ior =
+                self.required(film, "ior", Shape::Scalar, li, &fpath, "a thin film")?;
+        }
+        if let Some(x) = obj.get("coverage") {
+            layer.coverage = self.param(
+                x,
+                Shape::Scalar,
+                li,
+                "coverage",
+                &join(path, &[Seg::Key("coverage".into())]),
+            )?;
+        }
+        if let Some(x) = obj.get("multiple_scattering") {
+            let Value::Bool(on) = x else {
+                return Err(self.err(
+                    LayeredStatus::JsonSchema,
+                    li,
+                    Some("multiple_scattering"),
+                    &join(path, &[Seg::Key("multiple_scattering".into())]),
+                    false,
+                    format!(
+                        "\"multiple_scattering\" must be true or false, found {}",
+                        type_name(x)
+                    ),
+                ));
+            };
+            layer.multiple_scattering = u32::from(*on);
         }
         if let Some(x) = obj.get("normal_map") {
             layer.normal_map = self.texture_id(

@@ -10,6 +10,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod api;
+pub mod coverage;
 pub mod descriptor;
 pub mod estimator;
 pub mod ffi;
@@ -19,9 +20,11 @@ pub mod interface;
 pub mod json;
 pub mod medium;
 pub mod microfacet;
+pub mod microfacet_ms;
 pub mod rng;
 pub mod stack;
 pub mod status;
+pub mod thin_film;
 pub mod validate;
 
 pub use descriptor::*;

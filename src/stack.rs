@@ -15,6 +15,7 @@ use crate::interface::{Interface, Kind};
 use crate::medium::Slab;
 use crate::microfacet::Ggx;
 use crate::status::LayeredStatus;
+use crate::thin_film::Film;
 use crate::validate::{self, Range, MIN_ALPHA};
 use crate::Rgb;
 
@@ -71,6 +72,15 @@ impl Stack {
         }
     }
 
+    /// Seeds the interfaces' own random numbers (the multiple-scattering walks) from a call's
+    /// seed, without touching the call's sampler.
+    pub fn seed(&self, seed: u64) {
+        for (j, it) in self.interfaces.iter().enumerate() {
+            it.rng
+                .seed(crate::rng::mix64(seed ^ (0xA076_1D64_78BD_642F ^ j as u64)));
+        }
+    }
+
     /// Optical depth of gap `g` between its top and depth `z` (inside slab `slab`).
     pub fn optical_depth_to(&self, g: usize, slab: usize, z: f32) -> Rgb {
         let mut tau = Rgb::ZERO;
@@ -87,9 +97,9 @@ impl Stack {
 }
 
 /// Context for texture lookups at one shading point.
-struct Lookup<'a> {
-    m: &'a LayeredMaterial,
-    p: &'a LayeredShadingPoint,
+pub(crate) struct Lookup<'a> {
+    pub m: &'a LayeredMaterial,
+    pub p: &'a LayeredShadingPoint,
 }
 
 impl Lookup<'_> {
@@ -127,7 +137,12 @@ impl Lookup<'_> {
         ))
     }
 
-    fn scalar(&self, p: &LayeredParam, layer: usize, range: Range) -> Result<f32, LayeredStatus> {
+    pub(crate) fn scalar(
+        &self,
+        p: &LayeredParam,
+        layer: usize,
+        range: Range,
+    ) -> Result<f32, LayeredStatus> {
         if p.texture == LAYERED_NO_TEXTURE {
             return Ok(p.value[0]);
         }
@@ -166,6 +181,18 @@ impl Lookup<'_> {
             n = Vec3::new(xy.x, xy.y, 0.02);
         }
         Ok((n.z < 1.0 - 1e-7).then(|| Frame::from_normal(n)))
+    }
+
+    /// The thin film of a dielectric or conductor layer, or None (zero thickness).
+    fn film(&self, l: &LayeredLayer, i: usize) -> Result<Option<Film>, LayeredStatus> {
+        let d = self.scalar(&l.film_thickness, i, validate::DENSITY_RANGE)?;
+        if d == 0.0 {
+            return Ok(None);
+        }
+        Ok(Some(Film {
+            thickness_nm: d,
+            ior: self.scalar(&l.film_ior, i, validate::IOR_RANGE)?,
+        }))
     }
 
     /// GGX roughness, or None for an exactly smooth interface (both alphas 0). A single zero
@@ -209,6 +236,9 @@ pub enum Note {
     },
     /// Layer `layer` became a slab of gap `gap`.
     Medium { layer: usize, gap: usize },
+    /// Layer `layer` is left out: this variant is the part of the surface its coverage (or
+    /// that of the interface above it) does not cover.
+    Uncovered { layer: usize },
 }
 
 impl Stack {
@@ -257,6 +287,19 @@ pub fn resolve_into(
     note: &mut impl FnMut(Note),
     s: &mut Stack,
 ) -> Result<(), LayeredStatus> {
+    resolve_variant(m, point, reduce, note, s, 0)
+}
+
+/// As `resolve_into`, leaving out the layers whose bits are set in `absent` (a coverage
+/// variant, see `coverage.rs`).
+pub fn resolve_variant(
+    m: &LayeredMaterial,
+    point: &LayeredShadingPoint,
+    reduce: Reduce,
+    note: &mut impl FnMut(Note),
+    s: &mut Stack,
+    absent: u64,
+) -> Result<(), LayeredStatus> {
     validate::status(m)?;
     let look = Lookup { m, p: point };
     s.interfaces.clear();
@@ -269,6 +312,10 @@ pub fn resolve_into(
     let mut eta = m.exterior_ior;
     let layers = &m.layers[..m.num_layers as usize];
     for (i, l) in layers.iter().enumerate() {
+        if absent & (1 << i) != 0 {
+            note(Note::Uncovered { layer: i });
+            continue;
+        }
         let kind = LayeredLayerKind::from_u32(l.kind).ok_or(LayeredStatus::InvalidKind)?;
         let null = Interface {
             kind: Kind::Dielectric,
@@ -277,6 +324,9 @@ pub fn resolve_into(
             frame: None,
             eta_above: eta,
             eta_below: eta,
+            ms: false,
+            rng: Default::default(),
+            film: None,
         };
         let interface = match kind {
             LayeredLayerKind::Null => {
@@ -329,6 +379,9 @@ pub fn resolve_into(
                         frame: look.frame(l.normal_map, i)?,
                         eta_above: eta,
                         eta_below: ior,
+                        ms: l.multiple_scattering != 0,
+                        rng: Default::default(),
+                        film: look.film(l, i)?,
                     };
                     eta = ior;
                     it
@@ -346,6 +399,9 @@ pub fn resolve_into(
                     frame: look.frame(l.normal_map, i)?,
                     eta_above: eta,
                     eta_below: eta,
+                    ms: l.multiple_scattering != 0,
+                    rng: Default::default(),
+                    film: look.film(l, i)?,
                 }
             }
             LayeredLayerKind::Diffuse => Interface {
@@ -357,6 +413,9 @@ pub fn resolve_into(
                 frame: look.frame(l.normal_map, i)?,
                 eta_above: eta,
                 eta_below: eta,
+                ms: false,
+                rng: Default::default(),
+                film: None,
             },
         };
         note(Note::Interface {

@@ -31,6 +31,12 @@ const FIELDS: &[(&str, &CStr)] = &[
     ("thickness", c"thickness"),
     ("sigma_t", c"sigma_t"),
     ("g", c"g"),
+    ("multiple_scattering", c"multiple_scattering"),
+    ("coverage", c"coverage"),
+    ("film_thickness", c"film_thickness"),
+    ("film_ior", c"film_ior"),
+    ("thin_film", c"thin_film"),
+    ("thickness_nm", c"thickness_nm"),
     ("layers", c"layers"),
     ("alpha", c"alpha"),
     ("medium", c"medium"),
@@ -125,18 +131,27 @@ macro_rules! field {
     };
 }
 
-const DIELECTRIC: [Field; 3] = [
+const DIELECTRIC: [Field; 6] = [
     field!(ior, IOR_RANGE, false),
     field!(alpha_u, ALPHA_RANGE, false),
     field!(alpha_v, ALPHA_RANGE, false),
+    field!(coverage, UNIT_RANGE, false),
+    field!(film_thickness, DENSITY_RANGE, false),
+    field!(film_ior, IOR_RANGE, false),
 ];
-const CONDUCTOR: [Field; 4] = [
+const CONDUCTOR: [Field; 7] = [
     field!(eta, IOR_RANGE, true),
     field!(k, K_RANGE, true),
     field!(alpha_u, ALPHA_RANGE, false),
     field!(alpha_v, ALPHA_RANGE, false),
+    field!(coverage, UNIT_RANGE, false),
+    field!(film_thickness, DENSITY_RANGE, false),
+    field!(film_ior, IOR_RANGE, false),
 ];
-const DIFFUSE: [Field; 1] = [field!(albedo, UNIT_RANGE, true)];
+const DIFFUSE: [Field; 2] = [
+    field!(albedo, UNIT_RANGE, true),
+    field!(coverage, UNIT_RANGE, false),
+];
 const MEDIUM: [Field; 4] = [
     field!(thickness, DENSITY_RANGE, false),
     field!(sigma_t, DENSITY_RANGE, true),
@@ -279,6 +294,21 @@ fn check<const MSG: bool>(m: &LayeredMaterial) -> Result<(), Error> {
         }
         if matches!(
             kind,
+            LayeredLayerKind::Dielectric | LayeredLayerKind::Conductor
+        ) && layer.multiple_scattering > 1
+        {
+            return Err(err(
+                S::InvalidValue,
+                li,
+                "multiple_scattering",
+                msg!(
+                    "multiple_scattering is {} but must be 0 or 1",
+                    layer.multiple_scattering
+                ),
+            ));
+        }
+        if matches!(
+            kind,
             LayeredLayerKind::Dielectric | LayeredLayerKind::Conductor | LayeredLayerKind::Diffuse
         ) && layer.normal_map != LAYERED_NO_TEXTURE
         {
@@ -299,6 +329,22 @@ fn check<const MSG: bool>(m: &LayeredMaterial) -> Result<(), Error> {
                 ));
             }
         }
+    }
+    let partial = layers
+        .iter()
+        .zip(&kinds)
+        .filter(|(l, k)| crate::coverage::partial(k, l))
+        .count();
+    if partial > LAYERED_MAX_PARTIAL_COVERAGE {
+        return Err(err(
+            S::Unsupported,
+            -1,
+            "coverage",
+            msg!(
+                "{partial} layers have a partial or textured coverage; at most \
+                 {LAYERED_MAX_PARTIAL_COVERAGE} are supported"
+            ),
+        ));
     }
     // Layout: layers below the first opaque interface are never reached; what is above it
     // (or the whole stack) must end in an interface, and something must scatter.

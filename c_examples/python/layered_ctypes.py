@@ -26,7 +26,9 @@ class Param(C.Structure):
 class Layer(C.Structure):
     _fields_ = [("kind", C.c_uint32), ("ior", Param), ("eta", Param), ("k", Param),
                 ("alpha_u", Param), ("alpha_v", Param), ("albedo", Param),
-                ("normal_map", C.c_int32), ("thickness", Param), ("sigma_t", Param), ("g", Param)]
+                ("normal_map", C.c_int32), ("thickness", Param), ("sigma_t", Param), ("g", Param),
+                ("multiple_scattering", C.c_uint32), ("coverage", Param),
+                ("film_thickness", Param), ("film_ior", Param)]
 
 
 TEXTURE_FN = C.CFUNCTYPE(None, C.c_void_p, C.c_void_p, C.POINTER(C.c_float))

@@ -191,7 +191,8 @@ fn sample_bits(s: &LayeredSample) -> Vec<u32> {
 /// Facts about a descriptor that fixes some outputs exactly.
 #[derive(Clone, Copy, Debug)]
 pub struct Shape {
-    /// A conductor or diffuse layer: no transmission, black from below unless two-sided.
+    /// A conductor or diffuse layer covering the whole surface (coverage a constant 1): no
+    /// transmission, black from below unless two-sided.
     pub opaque: bool,
     pub two_sided: bool,
 }
@@ -201,8 +202,10 @@ impl Shape {
         let n = (m.num_layers as usize).min(LAYERED_MAX_LAYERS);
         Shape {
             opaque: m.layers[..n].iter().any(|l| {
-                l.kind == LayeredLayerKind::Conductor as u32
-                    || l.kind == LayeredLayerKind::Diffuse as u32
+                (l.kind == LayeredLayerKind::Conductor as u32
+                    || l.kind == LayeredLayerKind::Diffuse as u32)
+                    && l.coverage.texture == LAYERED_NO_TEXTURE
+                    && l.coverage.value[0] >= 1.0
             }),
             two_sided: m.flags & LAYERED_FLAG_TWO_SIDED != 0,
         }

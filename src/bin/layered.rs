@@ -610,7 +610,20 @@ fn describe(m: &LayeredMaterial) -> String {
                 } else {
                     format!("IOR {above} above / {below} below")
                 };
-                format!("layer {layer}: interface {index}, {kind}, {iors}, {rough}")
+                let l = &m.layers[layer];
+                let mut extra = String::new();
+                if it.ms {
+                    extra.push_str(", multiple scattering (energy conserving)");
+                }
+                if l.coverage.texture != layered::LAYERED_NO_TEXTURE {
+                    extra.push_str(&format!(", coverage texture {}", l.coverage.texture));
+                } else if l.coverage.value[0] < 1.0 {
+                    extra.push_str(&format!(
+                        ", coverage {} (BSDF = c f(with) + (1 - c) f(without this layer and the media below it))",
+                        l.coverage.value[0]
+                    ));
+                }
+                format!("layer {layer}: interface {index}, {kind}, {iors}, {rough}{extra}")
             }
             Note::Medium { layer, gap } => {
                 let l = &m.layers[layer];
@@ -625,6 +638,9 @@ fn describe(m: &LayeredMaterial) -> String {
             Note::EmptyMedium { layer } => {
                 format!("layer {layer}: empty medium (zero thickness or sigma_t), removed")
             }
+            Note::Uncovered { layer } => {
+                format!("layer {layer}: coverage 0 here, left out")
+            }
             Note::BelowOpaque { layer } => {
                 format!("layers {layer}..: below the opaque base, never reached, dropped")
             }
@@ -632,7 +648,7 @@ fn describe(m: &LayeredMaterial) -> String {
         out.push_str(&line);
         out.push('\n');
     }
-    if layered::estimator::single_interface(&stack).is_some() {
+    if layered::estimator::single_interface(&stack).is_some_and(|i| !i.stochastic()) {
         out.push_str("single interface: evaluated in closed form\n");
     }
     out

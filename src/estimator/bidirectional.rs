@@ -232,7 +232,9 @@ fn trace(stack: &Stack, dir: Vec3, light: bool, rng: &mut Sampler, stats: &mut P
             return path;
         }
         let leave = match kind {
-            Kind::Interface(j) => stack.interfaces[j].sample(-dir, rng.next3()).map(|s| s.dir),
+            Kind::Interface(j) => stack.interfaces[j]
+                .sample_exact(-dir, rng.next3())
+                .map(|s| s.dir),
             Kind::Medium(s) => Some(sample_hg(dir, stack.slabs_of(gap)[s].g, rng.next2())),
         };
         let Some(leave) = leave else {

@@ -34,17 +34,21 @@ pub fn eval(
     rng: &mut Sampler,
 ) -> (Rgb, Rgb, PathStats, u32) {
     let mut stats = PathStats::default();
-    if let Some(it) = single_interface(stack) {
+    let single = single_interface(stack);
+    if let Some(it) = single.filter(|it| !it.stochastic()) {
         return (it.eval(wi, wo) / wo.z.abs(), Rgb::ZERO, stats, 0);
     }
-    if stack.estimator == LayeredEstimator::Approximate {
+    // A single interface with multiple scattering averages its own estimates.
+    if single.is_none() && stack.estimator == LayeredEstimator::Approximate {
         return (approximate::eval(stack, wi, wo), Rgb::ZERO, stats, 0);
     }
     // Sums in f64: an f32 sum of many samples rounds with a bias of its own.
     let (mut sum, mut sum2, mut caps) = (DVec3::ZERO, DVec3::ZERO, 0);
     for _ in 0..samples {
         let mut s = PathStats::default();
-        let f = if stack.estimator == LayeredEstimator::Bidirectional {
+        let f = if let Some(it) = single {
+            it.eval(wi, wo) / wo.z.abs()
+        } else if stack.estimator == LayeredEstimator::Bidirectional {
             bidirectional::eval_path(stack, wi, wo, rng, &mut s)
         } else {
             unidirectional::eval_path(stack, wi, wo, rng, &mut s)

@@ -332,7 +332,7 @@ impl Reflected {
     fn new(stack: &Stack, chain: &mut Chain, exit: Exit, rng: &mut Sampler) -> Option<Reflected> {
         let l = chain.get(stack, exit, 1)?;
         let base = &stack.interfaces[1];
-        let s = base.sample(l.u, rng.next3())?;
+        let s = base.sample_exact(l.u, rng.next3())?;
         if s.dir.z <= 0.0 || s.is_delta() {
             return None;
         }

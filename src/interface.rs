@@ -5,9 +5,10 @@
 //! light arrives from `a` and leaves along `b`. `eval` returns the projected BSDF
 //! `fc(a -> b) = f(a -> b) |cos b|` with f the radiance BSDF of Walter et al. 2007 (the eta^2 of
 //! the side of `b` in the transmission numerator), so a light-tracing step that samples `b`
-//! given `a` has weight `fc / pdf`. With a normal map the cosine is taken in the micro-frame,
-//! and a direction whose side differs between the stack frame and the micro-frame is
-//! blocked (the BSDF is 0 there), which keeps eval, sample and pdf consistent.
+//! given `a` has weight `fc / pdf`. A normal map on a rough or diffuse interface makes it the
+//! two-facet microsurface of `normal_map.rs` (no black regions); on a smooth interface the
+//! cosine is taken in the micro-frame, and a direction whose side differs between the stack
+//! frame and the micro-frame is blocked (the BSDF is 0 there).
 
 use glam::Vec3;
 use std::f32::consts::PI;
@@ -16,6 +17,7 @@ use crate::frame::Frame;
 use crate::fresnel;
 use crate::microfacet::{reflect, refract, Ggx};
 use crate::microfacet_ms::{self as ms, Facet, WalkRng};
+use crate::normal_map::{self, Tilt};
 use crate::thin_film::{self, Film};
 use crate::Rgb;
 
@@ -153,16 +155,20 @@ impl Interface {
         if self.smooth {
             return Rgb::ZERO;
         }
+        if let Some(t) = self.tilt() {
+            return t.eval(a, b, &OnP(self));
+        }
         let Some((a, b)) = self.local_pair(a, b) else {
             return Rgb::ZERO;
         };
         self.eval_local(a, b)
     }
 
-    /// Whether `eval` is a stochastic estimate rather than a closed form.
+    /// Whether `eval` is a stochastic estimate rather than a closed form (multiple
+    /// scattering, or the walk of a normal map).
     #[inline]
     pub fn stochastic(&self) -> bool {
-        self.ms
+        !self.smooth && (self.ms || self.frame.is_some())
     }
 
     /// The microfacet of the multiple-scattering walk (rough dielectrics and conductors).
@@ -257,6 +263,9 @@ impl Interface {
     pub fn pdf(&self, a: Vec3, b: Vec3) -> f32 {
         if self.smooth {
             return 0.0;
+        }
+        if let Some(t) = self.tilt() {
+            return t.combine(a, b, |x, y| self.pdf_local(x, y));
         }
         let Some((a, b)) = self.local_pair(a, b) else {
             return 0.0;
@@ -387,16 +396,55 @@ impl Interface {
     /// then the density of `sample_exact`, a stand-in for the walk's density that is fine for
     /// MIS weights; a caller that divides `eval` by `pdf` must use `sample_exact`.
     pub fn sample(&self, a: Vec3, u: [f32; 3]) -> Option<Scatter> {
-        let Some(facet) = self.facet() else {
-            return self.sample_exact(a, u);
-        };
+        self.sample_with(a, u, false)
+    }
+
+    /// As `sample`, but `pdf` is always the exact density of the sampled direction and
+    /// `weight = eval / pdf` (with multiple scattering: the mixture of the single-scattering
+    /// sampler and a wider lobe, weighted by the walk's estimate of the BSDF).
+    pub fn sample_exact(&self, a: Vec3, u: [f32; 3]) -> Option<Scatter> {
+        self.sample_with(a, u, true)
+    }
+
+    /// The normal map's two-facet microsurface (rough and diffuse interfaces; a smooth one
+    /// keeps its micro-frame and blocks what falls behind it).
+    #[inline]
+    fn tilt(&self) -> Option<Tilt> {
+        self.frame.filter(|_| !self.smooth).map(Tilt::new)
+    }
+
+    fn sample_with(&self, a: Vec3, u: [f32; 3], exact: bool) -> Option<Scatter> {
+        if let Some(t) = self.tilt() {
+            // Exact: the single-scattering paths (closed-form density), weighted by the walk's
+            // estimate of the BSDF; otherwise the walk itself.
+            let (b, weight) = if exact {
+                let (b, _) = t.sample_once(a, &mut || self.rng.uniform(), |la| {
+                    self.sample_local(la, u, true).map(|(lb, w, _)| (lb, w))
+                })?;
+                (b, Rgb::ZERO)
+            } else {
+                t.sample(a, &OnP(self))?
+            };
+            let pdf = self.pdf(a, b);
+            if b.z == 0.0 || !(pdf > 0.0) {
+                return None;
+            }
+            let weight = if exact { self.eval(a, b) / pdf } else { weight };
+            return Some(Scatter {
+                dir: b,
+                weight,
+                pdf,
+            });
+        }
         let la = self.local(a);
         if !same_side(a, la) {
             return None;
         }
-        let (lb, weight) = facet.sample(&self.ggx, la, &self.rng)?;
+        if self.smooth {
+            return self.sample_smooth(la, u[2], false);
+        }
+        let (lb, weight, pdf) = self.sample_local(la, u, exact)?;
         let b = self.world(lb);
-        let pdf = self.pdf_local(la, lb);
         if !same_side(b, lb) || !(pdf > 0.0) {
             return None;
         }
@@ -407,39 +455,26 @@ impl Interface {
         })
     }
 
-    /// As `sample`, but `pdf` is always the exact density of the sampled direction and
-    /// `weight = eval / pdf` (with multiple scattering: the mixture of the single-scattering
-    /// sampler and a wider lobe, weighted by the walk's estimate of the BSDF).
-    pub fn sample_exact(&self, a: Vec3, u: [f32; 3]) -> Option<Scatter> {
-        let la = self.local(a);
-        if !same_side(a, la) {
-            return None;
+    /// The sampler in the micro-frame: direction, weight and the density `pdf_local`.
+    fn sample_local(&self, la: Vec3, u: [f32; 3], exact: bool) -> Option<(Vec3, Rgb, f32)> {
+        match self.facet() {
+            None => self.sample_single(la, u),
+            Some(facet) if !exact => {
+                let (lb, w) = facet.sample(&self.ggx, la, &self.rng)?;
+                Some((lb, w, self.pdf_local(la, lb)))
+            }
+            Some(_) => {
+                // The mixture: the lobe with probability m, else the single-scattering
+                // sampler; the weight is the (estimated) BSDF over the mixture's density.
+                let lb = if self.rng.uniform() < ms::lobe_share(&self.ggx, la) {
+                    self.lobe_sample(la, u)?
+                } else {
+                    self.sample_single(la, u)?.0
+                };
+                let pdf = self.pdf_local(la, lb);
+                Some((lb, self.eval_local(la, lb) / pdf, pdf))
+            }
         }
-        if self.smooth {
-            return self.sample_smooth(la, u[2], false);
-        }
-        let (lb, weight, pdf) = if self.facet().is_some() {
-            // The mixture: the lobe with probability m, else the single-scattering sampler;
-            // the weight is the (estimated) BSDF over the mixture's exact density.
-            let lb = if self.rng.uniform() < ms::lobe_share(&self.ggx, la) {
-                self.lobe_sample(la, u)?
-            } else {
-                self.sample_single(la, u)?.0
-            };
-            let pdf = self.pdf_local(la, lb);
-            (lb, self.eval_local(la, lb) / pdf, pdf)
-        } else {
-            self.sample_single(la, u)?
-        };
-        let b = self.world(lb);
-        if !same_side(b, lb) || !(pdf > 0.0) {
-            return None;
-        }
-        Some(Scatter {
-            dir: b,
-            weight,
-            pdf,
-        })
     }
 
     /// The single-scattering sampler (micro-frame): direction, weight and density.
@@ -496,19 +531,51 @@ impl Interface {
     /// multiple scattering, as in `sample`: the walk (None when it reflects), and `pdf` the
     /// density of `sample_transmission_exact`.
     pub fn sample_transmission(&self, a: Vec3, u: [f32; 2]) -> Option<Scatter> {
-        let Some(facet) = self.facet().filter(|_| !self.is_opaque()) else {
-            return self.sample_transmission_exact(a, u);
-        };
+        self.sample_t_with(a, u, false)
+    }
+
+    /// As `sample_transmission`, with the exact density (see `sample_exact`).
+    pub fn sample_transmission_exact(&self, a: Vec3, u: [f32; 2]) -> Option<Scatter> {
+        self.sample_t_with(a, u, true)
+    }
+
+    fn sample_t_with(&self, a: Vec3, u: [f32; 2], exact: bool) -> Option<Scatter> {
+        if self.is_opaque() {
+            return None;
+        }
+        if let Some(t) = self.tilt() {
+            // As in `sample_with`; the walk counts only when it leaves on the other side.
+            let (b, weight) = if exact {
+                let (b, _) = t.sample_once(a, &mut || self.rng.uniform(), |la| {
+                    self.sample_t_local(la, u, true).map(|(lb, w, _)| (lb, w))
+                })?;
+                (b, Rgb::ZERO)
+            } else {
+                t.sample(a, &OnP(self))?
+            };
+            if b.z * a.z >= 0.0 {
+                return None;
+            }
+            let pdf = self.pdf_transmission(a, b);
+            if !(pdf > 0.0) {
+                return None;
+            }
+            let weight = if exact { self.eval(a, b) / pdf } else { weight };
+            return Some(Scatter {
+                dir: b,
+                weight,
+                pdf,
+            });
+        }
         let la = self.local(a);
         if !same_side(a, la) {
             return None;
         }
-        let (lb, weight) = facet.sample(&self.ggx, la, &self.rng)?;
-        if lb.z * la.z >= 0.0 {
-            return None;
+        if self.smooth {
+            return self.sample_smooth(la, 1.0, true);
         }
+        let (lb, weight, pdf) = self.sample_t_local(la, u, exact)?;
         let b = self.world(lb);
-        let pdf = self.pdf_t_local(la, lb);
         if !same_side(b, lb) || !(pdf > 0.0) {
             return None;
         }
@@ -519,19 +586,16 @@ impl Interface {
         })
     }
 
-    /// As `sample_transmission`, with the exact density (see `sample_exact`).
-    pub fn sample_transmission_exact(&self, a: Vec3, u: [f32; 2]) -> Option<Scatter> {
-        if self.is_opaque() {
-            return None;
+    /// The forced-transmission sampler in the micro-frame: direction, weight, `pdf_t_local`.
+    fn sample_t_local(&self, la: Vec3, u: [f32; 2], exact: bool) -> Option<(Vec3, Rgb, f32)> {
+        if let (Some(facet), false) = (self.facet(), exact) {
+            let (lb, w) = facet.sample(&self.ggx, la, &self.rng)?;
+            if lb.z * la.z >= 0.0 {
+                return None;
+            }
+            return Some((lb, w, self.pdf_t_local(la, lb)));
         }
-        let la = self.local(a);
-        if !same_side(a, la) {
-            return None;
-        }
-        if self.smooth {
-            return self.sample_smooth(la, 1.0, true);
-        }
-        let (lb, weight, pdf) = if self.facet().is_some() {
+        Some(if self.facet().is_some() {
             // The transmitted halves of the mixture's two lobes, renormalised by `pdf_t_local`.
             let m = ms::lobe_share(&self.ggx, la);
             let lb = if self.rng.uniform() < m {
@@ -558,20 +622,14 @@ impl Interface {
             let pdf = ah.abs() * self.ggx.d(h) / ((1.0 + lam_a) * la.z.abs()) * jac;
             let w = (Rgb::ONE - f) * ((1.0 + lam_a) / (1.0 + lam_a + self.ggx.lambda(lb)));
             (lb, w, pdf)
-        };
-        let b = self.world(lb);
-        if !same_side(b, lb) || !(pdf > 0.0) {
-            return None;
-        }
-        Some(Scatter {
-            dir: b,
-            weight,
-            pdf,
         })
     }
 
     /// Density of `sample_transmission` in the micro-frame (`a`, `b` on opposite sides).
     fn pdf_t_local(&self, la: Vec3, lb: Vec3) -> f32 {
+        if la.z * lb.z >= 0.0 {
+            return 0.0;
+        }
         let single = self.transmission_pdf_local(la, lb).map_or(0.0, |(p, _)| p);
         if self.facet().is_none() {
             return single;
@@ -640,10 +698,36 @@ impl Interface {
         if self.is_opaque() || self.smooth {
             return 0.0;
         }
+        if let Some(t) = self.tilt() {
+            if a.z * b.z >= 0.0 {
+                return 0.0;
+            }
+            return t.combine(a, b, |x, y| self.pdf_t_local(x, y));
+        }
         match self.local_pair(a, b) {
             Some((la, lb)) if la.z * lb.z < 0.0 => self.pdf_t_local(la, lb),
             _ => 0.0,
         }
+    }
+}
+
+/// The interface's BSDF on the facet `p` of its normal map's microsurface (tilted frame).
+struct OnP<'a>(&'a Interface);
+
+impl normal_map::Facet for OnP<'_> {
+    fn fc(&self, x: Vec3, y: Vec3) -> Rgb {
+        self.0.eval_local(x, y)
+    }
+    fn draw(&self, x: Vec3) -> Option<(Vec3, Rgb)> {
+        let r = &self.0.rng;
+        let u = [r.uniform(), r.uniform(), r.uniform()];
+        if self.0.smooth {
+            return None;
+        }
+        self.0.sample_local(x, u, false).map(|(y, w, _)| (y, w))
+    }
+    fn uniform(&self) -> f32 {
+        self.0.rng.uniform()
     }
 }
 

@@ -21,6 +21,7 @@ pub mod json;
 pub mod medium;
 pub mod microfacet;
 pub mod microfacet_ms;
+pub mod normal_map;
 pub mod rng;
 pub mod stack;
 pub mod status;

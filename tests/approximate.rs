@@ -407,8 +407,10 @@ unsafe extern "C" fn tilted(
 
 #[test]
 fn blocked_by_a_normal_map_like_the_unbiased_estimators() {
+    // A smooth interface keeps its micro-frame (rough ones use the two-facet microsurface,
+    // which never blocks).
     let mut m = material(&[
-        LayeredLayer::dielectric(1.5, 0.2),
+        LayeredLayer::dielectric(1.5, 0.0),
         LayeredLayer::diffuse([0.8; 3]),
     ]);
     m.texture_fn = Some(tilted);

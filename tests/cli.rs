@@ -269,7 +269,58 @@ fn textures_are_refused_by_the_cli() {
     );
     assert_fails(
         &["albedo", &f, "--wi", "0,0,1"],
-        &["layer 0", "field 'albedo'", "cannot resolve textures"],
+        &["layer 0", "field 'albedo'", "--texel"],
+    );
+}
+
+#[test]
+fn constant_texels_answer_texture_ids() {
+    let f = temp_file(
+        "texel.json",
+        "{\"layers\": [\n  {\"interface\": \"diffuse\", \"albedo\": {\"texture\": 3}, \"normal_map\": 5}\n]}",
+    );
+    // A white Lambertian under a normal map tilted 60 degrees keeps its energy.
+    let v = json_out(&[
+        "albedo",
+        &f,
+        "--wi",
+        "0,0,1",
+        "--texel",
+        "3=1",
+        "--texel",
+        "5=0.866,0,0.5",
+        "--samples",
+        "2000",
+        "--json",
+    ]);
+    let total = rgb(&v, "albedo");
+    assert!(total.iter().all(|t| *t > 0.95 && *t < 1.01), "{total:?}");
+    // A grey albedo texel halves it.
+    let v = json_out(&[
+        "albedo",
+        &f,
+        "--wi",
+        "0,0,1",
+        "--texel=3=0.5,0.5,0.5",
+        "--texel",
+        "5=0,0,1",
+        "--samples",
+        "2000",
+        "--json",
+    ]);
+    let total = rgb(&v, "albedo");
+    assert!(total.iter().all(|t| (t - 0.5).abs() < 1e-3), "{total:?}");
+    assert_fails(
+        &["albedo", &f, "--wi", "0,0,1", "--texel", "3=1"],
+        &["texture 5", "--texel 5="],
+    );
+    assert_fails(
+        &["albedo", &f, "--wi", "0,0,1", "--texel", "3=1,2"],
+        &["--texel expects ID=X,Y,Z[,W]"],
+    );
+    assert_fails(
+        &["albedo", &f, "--wi", "0,0,1", "--texel", "-1=1"],
+        &["--texel expects"],
     );
 }
 

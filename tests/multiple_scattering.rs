@@ -2,6 +2,8 @@
 //! (`eval`, independent of the walk that samples it), reciprocity, sampling against eval, the
 //! exact density of the mixture sampler, and the estimators agreeing on stacks.
 
+#![allow(clippy::needless_range_loop)]
+
 mod common;
 use common::*;
 use glam::Vec3;

@@ -23,6 +23,7 @@ usage:
   layered albedo MATERIAL.json --wi X,Y,Z             [--samples N] [--seed S] [--name NAME] [--json]
   layered pdf    MATERIAL.json --wi X,Y,Z --wo X,Y,Z [--samples N] [--seed S] [--name NAME] [--json]
   layered describe MATERIAL.json [--name NAME]
+  (every command also takes --texel ID=X,Y,Z[,W], repeatable)
   layered --help | --version";
 
 const DETAILS: &str = "\
@@ -36,7 +37,9 @@ const DETAILS: &str = "\
            media, and what the exact reductions removed or merged
 
   Directions are in the local shading frame (z = normal), both pointing away from the surface;
-  they need not be normalised. --name reads materials[NAME] from a library document
+  they need not be normalised. --texel ID=X,Y,Z[,W] answers texture id ID with that constant
+  texel (normal maps: the tangent-space normal; scalars: X; one number V means V,V,V), so
+  materials that name textures can be tried without a host. --name reads materials[NAME] from a library document
   {\"materials\": {...}}. --json prints one JSON object. Defaults: --samples 16384 (eval),
   100000 (albedo), 1 (pdf); --seed 0. ns_per_call is the wall time divided by the number of
   samples (eval: paths of one layered_eval_ex call).
@@ -73,6 +76,77 @@ struct Args {
     samples: u32,
     seed: u64,
     json: bool,
+    /// Constant texels answering texture ids (`--texel ID=X,Y,Z[,W]`).
+    texels: Vec<(i32, [f32; 4])>,
+}
+
+/// `--texel ID=X,Y,Z[,W]` (or `ID=V`, a scalar replicated).
+fn parse_texel(s: &str) -> Result<(i32, [f32; 4]), Fail> {
+    let bad = || {
+        usage_error(format!(
+            "--texel expects ID=X,Y,Z[,W] (ID an integer >= 0, finite numbers), got \"{s}\""
+        ))
+    };
+    let (id, v) = s.split_once('=').ok_or_else(bad)?;
+    let id = id
+        .trim()
+        .parse::<i32>()
+        .ok()
+        .filter(|i| *i >= 0)
+        .ok_or_else(bad)?;
+    let parts: Vec<f32> = v
+        .split(',')
+        .map(|x| x.trim().parse::<f32>().ok().filter(|x| x.is_finite()))
+        .collect::<Option<_>>()
+        .ok_or_else(bad)?;
+    let t = match parts[..] {
+        [x] => [x, x, x, 0.0],
+        [x, y, z] => [x, y, z, 0.0],
+        [x, y, z, w] => [x, y, z, w],
+        _ => return Err(bad()),
+    };
+    Ok((id, t))
+}
+
+/// The texture callback of `--texel`: the texel given for the id (every id the material names
+/// has one: `load` checks).
+unsafe extern "C" fn cli_texture(
+    user: *mut std::ffi::c_void,
+    q: *const layered::LayeredTextureQuery,
+    out: *mut f32,
+) {
+    // SAFETY: user is the leaked texel table of `load`; q and out are valid (library contract).
+    let table = unsafe { &*(user as *const Vec<(i32, [f32; 4])>) };
+    let id = unsafe { (*q).texture };
+    let t = table
+        .iter()
+        .rev()
+        .find(|(i, _)| *i == id)
+        .map_or([f32::NAN; 4], |(_, t)| *t);
+    for (k, v) in t.into_iter().enumerate() {
+        unsafe { *out.add(k) = v };
+    }
+}
+
+/// Texture ids a material names.
+fn texture_ids(m: &LayeredMaterial) -> Vec<i32> {
+    let mut ids = Vec::new();
+    for l in &m.layers[..m.num_layers as usize] {
+        let Some(kind) = layered::LayeredLayerKind::from_u32(l.kind) else {
+            continue;
+        };
+        for f in layered::validate::fields_of(kind) {
+            let t = (f.get)(l).texture;
+            if t != layered::LAYERED_NO_TEXTURE {
+                ids.push(t);
+            }
+        }
+        if kind != layered::LayeredLayerKind::Medium && l.normal_map != layered::LAYERED_NO_TEXTURE
+        {
+            ids.push(l.normal_map);
+        }
+    }
+    ids
 }
 
 fn parse_vec3(flag: &str, s: &str) -> Result<[f32; 3], Fail> {
@@ -131,6 +205,7 @@ fn parse_args(argv: &[String]) -> Result<Option<Args>, Fail> {
     let mut samples = None;
     let mut seed = 0u64;
     let mut json = false;
+    let mut texels = Vec::new();
     let mut it = argv[1..].iter();
     while let Some(arg) = it.next() {
         let (flag, inline) = match arg.split_once('=') {
@@ -167,6 +242,7 @@ fn parse_args(argv: &[String]) -> Result<Option<Args>, Fail> {
                 })?;
             }
             "--name" => name = Some(value("--name")?),
+            "--texel" => texels.push(parse_texel(&value("--texel")?)?),
             "--json" if inline.is_none() => json = true,
             "-h" | "--help" => {
                 print_out(&format!("{SYNOPSIS}\n\n{DETAILS}\n"));
@@ -209,6 +285,7 @@ fn parse_args(argv: &[String]) -> Result<Option<Args>, Fail> {
         samples,
         seed,
         json,
+        texels,
     }))
 }
 
@@ -283,7 +360,22 @@ fn load(args: &Args) -> Result<Box<LayeredMaterial>, Fail> {
     if s != LayeredStatus::Ok {
         return Err(material_error(&args.file, &err, s));
     }
-    // The loader accepts texture ids (the host sets the callback); the CLI has no textures.
+    // The loader accepts texture ids (the host sets the callback); the CLI answers them with
+    // the constant texels of --texel.
+    if !args.texels.is_empty() {
+        if let Some(id) = texture_ids(&m)
+            .into_iter()
+            .find(|id| !args.texels.iter().any(|(i, _)| i == id))
+        {
+            return Err(usage_error(format!(
+                "the material names texture {id} but no --texel {id}=X,Y,Z[,W] is given"
+            )));
+        }
+        // The table lives as long as the process (the material keeps a pointer to it).
+        let table: &'static Vec<(i32, [f32; 4])> = Box::leak(Box::new(args.texels.clone()));
+        m.texture_fn = Some(cli_texture);
+        m.texture_user = table as *const _ as *mut std::ffi::c_void;
+    }
     let mut err = LayeredError::default();
     // SAFETY: `m` is a valid material, `err` writable.
     let s = unsafe { ffi::layered_validate(&*m, &mut err) };
@@ -291,7 +383,7 @@ fn load(args: &Args) -> Result<Box<LayeredMaterial>, Fail> {
         let mut f = material_error(&args.file, &err, s);
         if s == LayeredStatus::TextureMissing {
             f.message
-                .push_str("; the command-line tool cannot resolve textures");
+                .push_str("; give the command-line tool constant texels with --texel ID=X,Y,Z[,W]");
         }
         return Err(f);
     }
@@ -614,6 +706,25 @@ fn describe(m: &LayeredMaterial) -> String {
                 let mut extra = String::new();
                 if it.ms {
                     extra.push_str(", multiple scattering (energy conserving)");
+                }
+                if let Some(f) = it.film {
+                    extra.push_str(&format!(
+                        ", thin film {} nm of IOR {} (interference in RGB)",
+                        f.thickness_nm, f.ior
+                    ));
+                }
+                if let Some(fr) = it.frame {
+                    extra.push_str(&format!(
+                        ", normal map tilted to ({:.3}, {:.3}, {:.3}){}",
+                        fr.n.x,
+                        fr.n.y,
+                        fr.n.z,
+                        if it.smooth {
+                            " (smooth: blocked behind the tilted normal)"
+                        } else {
+                            " (microfacet-based: perturbed facet and a mirror facet)"
+                        }
+                    ));
                 }
                 if l.coverage.texture != layered::LAYERED_NO_TEXTURE {
                     extra.push_str(&format!(", coverage texture {}", l.coverage.texture));

@@ -1110,16 +1110,16 @@ fn model(stack: &Stack, wi: Vec3) -> Option<(Model, Vec3)> {
 }
 
 /// f(wi, wo) without the cosine.
-/// Whether `w` lies on its side of the outermost interface's micro-frame (normal maps): the
-/// statistical model ignores normal maps otherwise, but must not light what the unbiased
-/// estimators block.
+/// Whether `w` lies on its side of the outermost interface's micro-frame (normal maps on
+/// smooth interfaces; rough ones never block, see `normal_map.rs`): the statistical model
+/// ignores normal maps otherwise, but must not light what the unbiased estimators block.
 fn visible(stack: &Stack, w: Vec3) -> bool {
     let outer = if w.z > 0.0 {
         stack.interfaces.first()
     } else {
         stack.interfaces.last()
     };
-    match outer.and_then(|i| i.frame) {
+    match outer.filter(|i| i.smooth).and_then(|i| i.frame) {
         Some(f) => f.to_local(w).z * w.z > 0.0,
         None => true,
     }

@@ -1,0 +1,208 @@
+//! Microfacet-based normal mapping (issue 12): no black regions at large tilts, energy kept
+//! under a strongly tilted map, and sampling consistent with eval and pdf.
+
+#![allow(clippy::needless_range_loop)]
+
+mod common;
+use common::*;
+use layered::api;
+use layered::*;
+
+static TILTS: [f32; 5] = [30.0, 60.0, 75.0, 85.0, 45.0];
+
+/// Texture callback: a fixed normal tilted by `*user` degrees about y.
+unsafe extern "C" fn tilted_normal(
+    user: *mut std::ffi::c_void,
+    _q: *const LayeredTextureQuery,
+    out: *mut f32,
+) {
+    let t = (*(user as *const f32)).to_radians();
+    *out = t.sin();
+    *out.add(1) = 0.0;
+    *out.add(2) = t.cos();
+    *out.add(3) = 1.0;
+}
+
+fn mapped(layers: &[LayeredLayer], at: usize, tilt: &'static f32) -> LayeredMaterial {
+    let mut m = material(layers);
+    m.texture_fn = Some(tilted_normal);
+    m.texture_user = tilt as *const f32 as *mut std::ffi::c_void;
+    m.layers[at].normal_map = 0;
+    m
+}
+
+fn kinds() -> Vec<(&'static str, Vec<LayeredLayer>, usize)> {
+    let gold = LayeredLayer::conductor([0.2, 0.92, 1.1], [3.91, 2.45, 2.14], 0.3);
+    vec![
+        ("rough conductor", vec![gold], 0),
+        ("diffuse", vec![LayeredLayer::diffuse([0.8; 3])], 0),
+        (
+            "rough dielectric",
+            vec![LayeredLayer::dielectric(1.5, 0.3)],
+            0,
+        ),
+        (
+            "coat over diffuse, map on the coat",
+            vec![
+                LayeredLayer::dielectric(1.5, 0.2),
+                LayeredLayer::diffuse([0.8; 3]),
+            ],
+            0,
+        ),
+        (
+            "coat over gold, map on the base",
+            vec![LayeredLayer::dielectric(1.5, 0.1), gold],
+            1,
+        ),
+    ]
+}
+
+#[test]
+fn no_black_regions_up_to_85_degrees() {
+    let dirs: Vec<[f32; 3]> = [
+        (0.0, 0.0),
+        (40.0, 0.0),
+        (70.0, 0.0),
+        (85.0, 0.0),
+        (70.0, 180.0),
+        (85.0, 180.0),
+        (60.0, 90.0),
+        (80.0, 270.0),
+    ]
+    .iter()
+    .map(|&(t, p)| dir(t, p))
+    .collect();
+    for tilt in &TILTS[..4] {
+        for (name, layers, at) in kinds() {
+            let m = mapped(&layers, at, tilt);
+            for (i, &wi) in dirs.iter().enumerate() {
+                for (j, &wo) in dirs.iter().enumerate() {
+                    let (f, _) = eval_mean(&m, wi, wo, 256, (i * 16 + j) as u64);
+                    assert!(
+                        f.iter().all(|&x| x > 0.0),
+                        "{name}, tilt {tilt}: f({wi:?}, {wo:?}) = {f:?}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_white_lambertian_under_a_60_degree_map_keeps_its_energy() {
+    let m = mapped(&[LayeredLayer::diffuse([1.0; 3])], 0, &TILTS[1]);
+    for (k, theta) in [0.0, 30.0, 60.0, 80.0].into_iter().enumerate() {
+        for phi in [0.0, 90.0, 180.0] {
+            let (r, _) = albedo(&m, dir(theta, phi), 40_000, 10 + k as u64);
+            let a = r.mean()[0];
+            assert!(
+                a >= 0.95 && a <= 1.0 + 4.0 * r.se()[0],
+                "albedo at ({theta}, {phi}): {a}"
+            );
+        }
+    }
+}
+
+#[test]
+fn sample_matches_eval_under_a_tilted_map() {
+    for (name, layers, at) in kinds() {
+        let m = mapped(&layers, at, &TILTS[4]);
+        sample_matches_eval(name, &m, dir(50.0, 180.0));
+    }
+}
+
+/// The resolved interface of a one-layer material, seeded.
+fn interface_of(m: &LayeredMaterial, seed: u64) -> layered::interface::Interface {
+    let s = layered::stack::resolve(m, &point()).unwrap();
+    s.seed(seed);
+    s.interfaces[0].clone()
+}
+
+#[test]
+fn the_integral_of_eval_keeps_the_energy_too() {
+    // The walk's weights are exactly 1 for a white Lambertian; its eval, integrated with the
+    // exact-density sampler, must agree.
+    let m = mapped(&[LayeredLayer::diffuse([1.0; 3])], 0, &TILTS[1]);
+    let it = interface_of(&m, 3);
+    for (k, theta) in [0.0, 60.0].into_iter().enumerate() {
+        for phi in [0.0, 180.0] {
+            let wi = glam::Vec3::from_array(dir(theta, phi));
+            let mut r = layered::rng::Sampler::new(20 + k as u64);
+            let mut acc = Acc::default();
+            for _ in 0..400_000 {
+                let w = it
+                    .sample_exact(wi, r.next3())
+                    .map_or([0.0; 3], |s| s.weight.to_array());
+                acc.add(w);
+            }
+            let (a, se) = (acc.mean()[0], acc.se()[0]);
+            assert!(se < 0.0025, "se {se}");
+            assert!(
+                (a - 1.0).abs() < 4.0 * se + 0.002,
+                "eval albedo at ({theta}, {phi}): {a} ± {se}"
+            );
+        }
+    }
+}
+
+#[test]
+fn pdf_is_the_density_of_the_exact_sampler() {
+    // Histogram of sample_exact's directions against the integral of pdf over each bin.
+    let m = mapped(
+        &[LayeredLayer::conductor(
+            [0.2, 0.92, 1.1],
+            [3.91, 2.45, 2.14],
+            0.4,
+        )],
+        0,
+        &TILTS[2],
+    );
+    let it = interface_of(&m, 4);
+    let wi = glam::Vec3::from_array(dir(60.0, 180.0));
+    let (nt, np) = (6usize, 4usize);
+    let n = 300_000u64;
+    let mut counts = vec![0u64; nt * np];
+    let bin = |w: glam::Vec3| {
+        let t = ((w.z.clamp(0.0, 1.0) * nt as f32) as usize).min(nt - 1);
+        let p = (w.y.atan2(w.x).rem_euclid(std::f32::consts::TAU) / std::f32::consts::TAU
+            * np as f32) as usize;
+        t * np + p.min(np - 1)
+    };
+    let mut rng = layered::rng::Sampler::new(5);
+    for _ in 0..n {
+        if let Some(s) = it.sample_exact(wi, rng.next3()) {
+            counts[bin(s.dir)] += 1;
+        }
+    }
+    let mut total = 0.0;
+    for k in 0..nt * np {
+        let (t, p) = (k / np, k % np);
+        let per = 4000;
+        let mut acc = 0.0f64;
+        for _ in 0..per {
+            let u = rng.next2();
+            let z = (t as f32 + u[0]) / nt as f32;
+            let phi = std::f32::consts::TAU * (p as f32 + u[1]) / np as f32;
+            let s = (1.0 - z * z).max(0.0).sqrt();
+            let w = glam::Vec3::new(s * phi.cos(), s * phi.sin(), z);
+            acc += it.pdf(wi, w) as f64;
+        }
+        let area = 2.0 * std::f64::consts::PI / (nt * np) as f64;
+        let expect = acc / per as f64 * area;
+        total += expect;
+        let got = counts[k] as f64 / n as f64;
+        let se = (expect.max(1e-6) / n as f64).sqrt();
+        assert!(
+            (got - expect).abs() <= 5.0 * se + 0.02 * expect + 1e-4,
+            "bin {k}: histogram {got} vs pdf {expect}"
+        );
+    }
+    // Paths that would meet p a second time are dropped: at this tilt most are.
+    assert!(total > 0.05 && total <= 1.01, "pdf integrates to {total}");
+    // The layered_pdf of a sample is this density.
+    let s = api::sample(&m, &point(), dir(60.0, 180.0), 9).unwrap();
+    if s.flags & LAYERED_SAMPLE_REFLECTION != 0 {
+        let q = it.pdf(wi, glam::Vec3::from_array(s.wo));
+        assert!((s.pdf - q).abs() <= 1e-4 * q);
+    }
+}

@@ -2,7 +2,9 @@
 """Generates the demo scene: scenes/demo/{demo.obj, demo.mtl, textures/*.png}.
 
 A small room (wooden floor, plaster walls) lit by a window-like area light in the left wall, with
-three objects on the floor: a car-paint sphere, a red mug and a lacquered teapot-like shape. The
+objects on the floor: a car-paint sphere, a red mug, a lacquered teapot-like shape, and in front
+an anodised-titanium sphere (thin film) and two very rough coats with and without multiple
+scattering. The
 layered stacks live in materials.json (hand-written, not generated). Pure Python (no numpy), and
 deterministic: running it again reproduces the committed files byte for byte.
 
@@ -301,6 +303,16 @@ def geometry():
         th.append((tx + 0.48 + 0.16 * math.cos(a), 0.32 + 0.15 * math.sin(a), tz))
     tube(o, "teapot_handle", "teapot", th, [0.03] * len(th), 10)
 
+    # Front row: anodised titanium (a thin film on a metal: interference colours), and two
+    # spheres with the same very rough coat over a blue base, with and without multiple
+    # scattering on the coat's microsurface (the energy a single-scattering coat loses).
+    rs = 0.2
+    lathe(o, "anodised_sphere", "anodised_titanium", [sphere_profile(rs, 12)],
+          (-0.5, rs, 1.05), 24)
+    lathe(o, "rough_coat_ms_sphere", "rough_coat", [sphere_profile(rs, 12)], (0.4, rs, 1.1), 24)
+    lathe(o, "rough_coat_ss_sphere", "rough_coat_single", [sphere_profile(rs, 12)],
+          (0.85, rs, 1.05), 24)
+
     o.write(os.path.join(HERE, "demo.obj"), "demo.mtl")
 
 
@@ -334,6 +346,15 @@ norm textures/brushed_normal.png
 newmtl teapot
 Kd 0.6 0.35 0.1
 norm textures/hammered_normal.png
+
+newmtl anodised_titanium
+Kd 0.45 0.3 0.6
+
+newmtl rough_coat
+Kd 0.15 0.35 0.75
+
+newmtl rough_coat_single
+Kd 0.15 0.35 0.75
 """
 
 

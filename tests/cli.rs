@@ -554,6 +554,32 @@ fn pdf_json() {
 }
 
 #[test]
+fn describe_shows_the_issue_12_fields() {
+    let path = temp_file(
+        "describe12.json",
+        r#"{"layers": [
+            {"interface": "dielectric", "ior": 1.5, "alpha": 0.3, "multiple_scattering": true,
+             "coverage": 0.4, "thin_film": {"thickness_nm": 200, "ior": 1.33}, "normal_map": 2},
+            {"interface": "conductor", "eta": 1, "k": 1, "alpha": 0.1}
+        ]}"#,
+    );
+    let o = layered(&["describe", &path, "--texel", "2=0.5,0,0.866"]);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    for needle in [
+        "multiple scattering (energy conserving)",
+        "thin film 200 nm of IOR 1.33",
+        "normal map tilted to (0.500, 0.000, 0.866) (microfacet-based",
+        "coverage 0.4",
+    ] {
+        assert!(
+            o.stdout.contains(needle),
+            "missing {needle:?} in:\n{}",
+            o.stdout
+        );
+    }
+}
+
+#[test]
 fn describe_prints_the_resolved_stack() {
     let path = temp_file(
         "describe.json",

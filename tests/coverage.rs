@@ -165,3 +165,49 @@ fn json_coverage_and_multiple_scattering() {
     .unwrap_err();
     assert_eq!(e.status, LayeredStatus::JsonSchema);
 }
+
+/// Texture callback: id 1 -> 0.3, id 2 -> 250, id 3 -> 1.38 (in out[0..3]).
+unsafe extern "C" fn texels(
+    _user: *mut std::ffi::c_void,
+    q: *const LayeredTextureQuery,
+    out: *mut f32,
+) {
+    let v = match (*q).texture {
+        1 => 0.3,
+        2 => 250.0,
+        3 => 1.38,
+        _ => f32::NAN,
+    };
+    for k in 0..4 {
+        *out.add(k) = v;
+    }
+}
+
+#[test]
+fn textured_coverage_and_film_match_their_constants() {
+    let gold = LayeredLayer::conductor([0.2, 0.92, 1.1], [3.91, 2.45, 2.14], 0.3);
+    let mut coat = LayeredLayer::dielectric(1.5, 0.2);
+    coat.film_thickness = LayeredParam::constant(250.0);
+    coat.film_ior = LayeredParam::constant(1.38);
+    let constant = material(&[covered(coat, 0.3), gold]);
+    let mut textured = constant;
+    textured.texture_fn = Some(texels);
+    textured.layers[0].coverage.texture = 1;
+    textured.layers[0].film_thickness.texture = 2;
+    textured.layers[0].film_ior.texture = 3;
+    let (wi, wo) = (dir(25.0, 0.0), dir(40.0, 170.0));
+    for seed in [1, 2, 3] {
+        assert_eq!(
+            api::eval(&constant, &point(), wi, wo, seed, 500).unwrap().0,
+            api::eval(&textured, &point(), wi, wo, seed, 500).unwrap().0
+        );
+        assert_eq!(
+            api::sample(&constant, &point(), wi, seed).unwrap(),
+            api::sample(&textured, &point(), wi, seed).unwrap()
+        );
+    }
+    assert_eq!(
+        api::pdf(&constant, &point(), wi, wo, 0).unwrap(),
+        api::pdf(&textured, &point(), wi, wo, 0).unwrap()
+    );
+}

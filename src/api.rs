@@ -3,13 +3,12 @@
 
 use glam::{DVec3, Vec3};
 
-use crate::coverage::Cover;
 use crate::descriptor::*;
 use crate::estimator::{self, unidirectional::PathStats};
 use crate::rng::Sampler;
 use crate::stack::{self, Reduce, Stack};
 use crate::status::LayeredStatus;
-use crate::validate;
+use crate::validate::Valid;
 use crate::Rgb;
 
 /// Unit direction, or `InvalidDirection` for NaN, infinite or zero-length input.
@@ -41,19 +40,6 @@ fn side(m: &LayeredMaterial, stack: &Stack, wi: Vec3) -> Vec3 {
     }
 }
 
-/// Resolves coverage variant `v` of `cover` into `stack`.
-fn variant(
-    m: &LayeredMaterial,
-    p: &LayeredShadingPoint,
-    cover: &Cover,
-    v: usize,
-    stack: &mut Stack,
-) -> Result<f64, LayeredStatus> {
-    let (absent, w) = cover.variant(v);
-    stack::resolve_variant(m, p, Reduce::All, &mut |_| {}, stack, absent)?;
-    Ok(w)
-}
-
 pub fn eval(
     m: &LayeredMaterial,
     p: &LayeredShadingPoint,
@@ -66,44 +52,68 @@ pub fn eval(
         return Err(LayeredStatus::InvalidArgument);
     }
     let (wi, wo) = (direction(wi)?, direction(wo)?);
-    validate::status(m)?;
-    let cover = Cover::new(m, p)?;
     let mut stack = Stack::new();
-    let mut out = LayeredEvalStats {
-        paths: samples,
-        ..Default::default()
-    };
-    let mut rng = Sampler::new(seed);
-    if cover.single() {
-        variant(m, p, &cover, 0, &mut stack)?;
-        let (f, err, stats, caps) = eval_stack(m, &stack, wi, wo, samples, seed, &mut rng)?;
-        out.vertices = stats.vertices;
-        out.cap_hits = caps;
-        out.std_error = err.to_array();
-        return Ok((sanitize(f).to_array(), out));
+    stack::resolve_into(m, p, Reduce::All, &mut |_| {}, &mut stack)?;
+    eval_resolved(m, &stack, wi, wo, seed, samples)
+}
+
+/// `eval` past its checks: unit directions, `stack` resolved from `m` (`samples` > 0). The
+/// batch calls share one resolved stack between rows when no texture can differ.
+pub fn eval_resolved(
+    m: &LayeredMaterial,
+    stack: &Stack,
+    wi: Vec3,
+    wo: Vec3,
+    seed: u64,
+    samples: u32,
+) -> Result<([f32; 3], LayeredEvalStats), LayeredStatus> {
+    if !stack.cover.single() {
+        return eval_covered(m, stack, wi, wo, seed, samples);
     }
-    // Each path evaluates a variant drawn with its weight: count the paths per variant, then
-    // evaluate each drawn variant once with its share, and pool the paths' sums.
+    eval_stack(m, stack, wi, wo, seed, seed, samples)
+}
+
+/// A partially covered material: each path evaluates a coverage variant drawn with its
+/// weight. The paths are counted per variant first, each drawn variant is resolved once and
+/// evaluated with its share, and the paths' sums are pooled (mean and standard error).
+fn eval_covered(
+    m: &LayeredMaterial,
+    stack: &Stack,
+    wi: Vec3,
+    wo: Vec3,
+    seed: u64,
+    samples: u32,
+) -> Result<([f32; 3], LayeredEvalStats), LayeredStatus> {
+    let cover = &stack.cover;
     let mut counts = [0u32; 1 << LAYERED_MAX_PARTIAL_COVERAGE];
     let mut pick = Sampler::new(crate::rng::mix64(seed ^ 0xC0FE_C0FE));
     for _ in 0..samples {
         counts[cover.pick(pick.uniform())] += 1;
     }
+    let mut out = LayeredEvalStats {
+        paths: samples,
+        ..Default::default()
+    };
     let (mut sum, mut sum2) = (DVec3::ZERO, DVec3::ZERO);
+    let mut v_stack = Stack::new();
     for (v, &n) in counts[..cover.variants()].iter().enumerate() {
         if n == 0 {
             continue;
         }
-        variant(m, p, &cover, v, &mut stack)?;
-        // Each variant's interfaces get their own stream of walk numbers.
-        let walk_seed = crate::rng::mix64(seed ^ (v as u64 + 1).wrapping_mul(0x9E37_79B9));
-        let (f, err, stats, caps) = eval_stack(m, &stack, wi, wo, n, walk_seed, &mut rng)?;
-        let (f, err, k) = (f.as_dvec3(), err.as_dvec3(), n as f64);
+        variant(m, stack, v, &mut v_stack)?;
+        // Each variant's paths and walks get their own streams.
+        let vseed = crate::rng::mix64(seed ^ (v as u64 + 1).wrapping_mul(0x9E37_79B9));
+        let (f, e) = eval_stack(m, &v_stack, wi, wo, vseed, vseed, n)?;
+        let (f, err, k) = (
+            Vec3::from_array(f).as_dvec3(),
+            Vec3::from_array(e.std_error).as_dvec3(),
+            n as f64,
+        );
         sum += f * k;
         // Back from the standard error to the sum of squares (err^2 = (s2 / n - f^2) / (n - 1)).
         sum2 += (err * err * (k - 1.0) + f * f) * k;
-        out.vertices += stats.vertices;
-        out.cap_hits += caps;
+        out.vertices += e.vertices;
+        out.cap_hits += e.cap_hits;
     }
     let n = samples as f64;
     let mean = sum / n;
@@ -116,16 +126,36 @@ pub fn eval(
     Ok((sanitize(mean.as_vec3()).to_array(), out))
 }
 
-/// `eval` on one resolved stack.
+/// Resolves coverage variant `v` of `stack.cover` (at the point `stack` was resolved at).
+fn variant(
+    m: &LayeredMaterial,
+    stack: &Stack,
+    v: usize,
+    into: &mut Stack,
+) -> Result<f64, LayeredStatus> {
+    let (absent, w) = stack.cover.variant(v);
+    let point = stack.point;
+    stack::resolve_variant(
+        Valid::status(m)?,
+        &point,
+        Reduce::All,
+        &mut |_| {},
+        into,
+        absent,
+    )?;
+    Ok(w)
+}
+
+/// `eval` on one stack that is the whole BSDF (no partial coverage left).
 fn eval_stack(
     m: &LayeredMaterial,
     stack: &Stack,
     wi: Vec3,
     wo: Vec3,
-    samples: u32,
+    seed: u64,
     walk_seed: u64,
-    rng: &mut Sampler,
-) -> Result<(Rgb, Rgb, PathStats, u32), LayeredStatus> {
+    samples: u32,
+) -> Result<([f32; 3], LayeredEvalStats), LayeredStatus> {
     if stack.estimator == LayeredEstimator::Bidirectional
         && estimator::bidirectional::unsupported(stack)
     {
@@ -133,11 +163,20 @@ fn eval_stack(
     }
     let k = side(m, stack, wi);
     let (wi, wo) = (wi * k, wo * k);
+    let mut out = LayeredEvalStats {
+        paths: samples,
+        ..Default::default()
+    };
     if !usable(stack, wi) || !usable(stack, wo) {
-        return Ok((Rgb::ZERO, Rgb::ZERO, PathStats::default(), 0));
+        return Ok(([0.0; 3], out));
     }
+    let mut rng = Sampler::new(seed);
     stack.seed(walk_seed);
-    Ok(estimator::eval(stack, wi, wo, samples, rng))
+    let (f, err, stats, caps) = estimator::eval(stack, wi, wo, samples, &mut rng);
+    out.vertices = stats.vertices;
+    out.cap_hits = caps;
+    out.std_error = err.to_array();
+    Ok((sanitize(f).to_array(), out))
 }
 
 pub fn sample(
@@ -146,27 +185,53 @@ pub fn sample(
     wi: [f32; 3],
     seed: u64,
 ) -> Result<LayeredSample, LayeredStatus> {
+    sample_with(m, p, wi, Sampler::new(seed))
+}
+
+/// `sample` drawing its numbers from `rng` (e.g. one that serves caller-supplied uniforms first).
+pub fn sample_with(
+    m: &LayeredMaterial,
+    p: &LayeredShadingPoint,
+    wi: [f32; 3],
+    rng: Sampler,
+) -> Result<LayeredSample, LayeredStatus> {
     let wi = direction(wi)?;
-    validate::status(m)?;
-    let cover = Cover::new(m, p)?;
     let mut stack = Stack::new();
-    let mut rng = Sampler::new(seed);
-    // One variant per sample, drawn with its weight (unbiased for the mixture's weight).
-    let v = if cover.single() {
-        0
+    stack::resolve_into(m, p, Reduce::All, &mut |_| {}, &mut stack)?;
+    sample_resolved(m, &stack, wi, rng)
+}
+
+/// `sample` past its checks: a unit `wi`, `stack` resolved from `m`, numbers from `rng`.
+pub fn sample_resolved(
+    m: &LayeredMaterial,
+    stack: &Stack,
+    wi: Vec3,
+    mut rng: Sampler,
+) -> Result<LayeredSample, LayeredStatus> {
+    // A partially covered material samples one variant, drawn with its weight (unbiased for
+    // the mixture); its pdf is the mixture's. The choice takes bits of the seeded stream, not
+    // the caller's uniforms, which stay for the estimator.
+    let mut v_stack;
+    let whole = stack;
+    let stack = if whole.cover.single() {
+        whole
     } else {
-        cover.pick(rng.uniform())
+        let u = (rng.next_u64() >> 40) as f32 * (1.0 / 16_777_216.0);
+        v_stack = Stack::new();
+        variant(m, whole, whole.cover.pick(u), &mut v_stack)?;
+        &v_stack
     };
-    variant(m, p, &cover, v, &mut stack)?;
-    let k = side(m, &stack, wi);
+    if stack.interfaces.iter().any(|i| i.stochastic()) {
+        stack.seed(rng.next_u64());
+    }
+    let k = side(m, stack, wi);
     let wi = wi * k;
     let none = LayeredSample::default();
-    if !usable(&stack, wi) {
+    if !usable(stack, wi) {
         return Ok(none);
     }
-    stack.seed(seed);
     let mut stats = PathStats::default();
-    let Some((wo, weight, delta)) = estimator::sample(&stack, wi, &mut rng, &mut stats) else {
+    let Some((wo, weight, delta)) = estimator::sample(stack, wi, &mut rng, &mut stats) else {
         return Ok(LayeredSample {
             flags: if stats.cap_hit {
                 LAYERED_SAMPLE_CAP_HIT
@@ -192,17 +257,16 @@ pub fn sample(
     if stats.cap_hit {
         flags |= LAYERED_SAMPLE_CAP_HIT;
     }
-    let pdf = if delta {
-        0.0
-    } else if cover.single() {
-        finite_or_zero(estimator::pdf(&stack, wi, wo))
-    } else {
-        mixture_pdf(m, p, &cover, (wi * k).to_array(), (wo * k).to_array())?
-    };
     Ok(LayeredSample {
         wo: (wo * k).to_array(),
         weight: weight.to_array(),
-        pdf,
+        pdf: if delta {
+            0.0
+        } else if whole.cover.single() {
+            finite_or_zero(estimator::pdf(stack, wi, wo))
+        } else {
+            pdf_resolved(m, whole, wi * k, wo * k)
+        },
         flags,
     })
 }
@@ -215,31 +279,37 @@ pub fn pdf(
     _seed: u64,
 ) -> Result<f32, LayeredStatus> {
     let (wi, wo) = (direction(wi)?, direction(wo)?);
-    validate::status(m)?;
-    let cover = Cover::new(m, p)?;
-    mixture_pdf(m, p, &cover, wi.to_array(), wo.to_array())
+    let mut stack = Stack::new();
+    stack::resolve_into(m, p, Reduce::All, &mut |_| {}, &mut stack)?;
+    Ok(pdf_resolved(m, &stack, wi, wo))
 }
 
-/// The density over all coverage variants, each weighted by its share of the surface.
-fn mixture_pdf(
-    m: &LayeredMaterial,
-    p: &LayeredShadingPoint,
-    cover: &Cover,
-    wi: [f32; 3],
-    wo: [f32; 3],
-) -> Result<f32, LayeredStatus> {
-    let (wi, wo) = (Vec3::from_array(wi), Vec3::from_array(wo));
-    let mut stack = Stack::new();
-    let mut total = 0.0f64;
-    for v in 0..cover.variants() {
-        let w = variant(m, p, cover, v, &mut stack)?;
-        let k = side(m, &stack, wi);
-        let (wi, wo) = (wi * k, wo * k);
-        if usable(&stack, wi) && usable(&stack, wo) {
-            total += w * finite_or_zero(estimator::pdf(&stack, wi, wo)) as f64;
+/// `pdf` past its checks: unit directions, `stack` resolved from `m`. With partial coverage,
+/// the deterministic mixture of the variants' densities, each weighted by its share.
+pub fn pdf_resolved(m: &LayeredMaterial, stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
+    if !stack.cover.single() {
+        let mut v_stack = Stack::new();
+        let mut total = 0.0f64;
+        for v in 0..stack.cover.variants() {
+            // The material was validated with `stack`, so resolving a variant cannot fail.
+            let Ok(w) = variant(m, stack, v, &mut v_stack) else {
+                return 0.0;
+            };
+            total += w * f64::from(pdf_stack(m, &v_stack, wi, wo));
         }
+        return finite_or_zero(total as f32);
     }
-    Ok(finite_or_zero(total as f32))
+    pdf_stack(m, stack, wi, wo)
+}
+
+/// `pdf` on one stack that is the whole BSDF.
+fn pdf_stack(m: &LayeredMaterial, stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
+    let k = side(m, stack, wi);
+    let (wi, wo) = (wi * k, wo * k);
+    if !usable(stack, wi) || !usable(stack, wo) {
+        return 0.0;
+    }
+    finite_or_zero(estimator::pdf(stack, wi, wo))
 }
 
 /// A density that underflowed or overflowed (degenerate but legal IORs) becomes 0.

@@ -31,7 +31,7 @@ pub enum Kind {
     Diffuse { albedo: Rgb },
 }
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Interface {
     pub kind: Kind,
     pub ggx: Ggx,
@@ -47,7 +47,8 @@ pub struct Interface {
     /// `sample` draws from a mixture of the single-scattering sampler and a cosine lobe with
     /// the exact density `pdf`, weighted by that estimate.
     pub ms: bool,
-    /// Random numbers of the multiple-scattering walk (seeded by `Stack::seed`).
+    /// Random numbers of the multiple-scattering and normal-map walks (per thread, seeded by
+    /// `Stack::seed`).
     pub rng: WalkRng,
     /// A thin film on the upper side (dielectrics and conductors): its interference replaces
     /// the Fresnel reflectance (RGB; see `thin_film.rs`).
@@ -291,7 +292,7 @@ impl Interface {
         Interface {
             ggx: Ggx::new(r(self.ggx.ax), r(self.ggx.ay)),
             ms: false,
-            ..self.clone()
+            ..*self
         }
     }
 
@@ -636,6 +637,76 @@ impl Interface {
         }
         let m = ms::lobe_share(&self.ggx, la);
         (1.0 - m) * single + m * 0.5 / PI
+    }
+
+    /// Samples a reflected direction only: `weight = fc / pdf` where `pdf` is the density of
+    /// this forced-reflection sampler (a dielectric's weight carries F instead of choosing by
+    /// it; opaque interfaces only reflect, so for them this is `sample`).
+    ///
+    /// With multiple scattering or a normal map's walk: the walk, kept when it reflects
+    /// (weight: its throughput), and `pdf` is `pdf_reflection` = `pdf`, a stand-in density for
+    /// MIS as in `sample`.
+    pub fn sample_reflection(&self, a: Vec3, u: [f32; 2]) -> Option<Scatter> {
+        if self.is_opaque() {
+            return self.sample(a, [u[0], u[1], 0.0]);
+        }
+        if !self.smooth && (self.facet().is_some() || self.tilt().is_some()) {
+            let s = self.sample(a, [u[0], u[1], self.rng.uniform()])?;
+            return (s.dir.z * a.z > 0.0).then_some(s);
+        }
+        let la = self.local(a);
+        if !same_side(a, la) {
+            return None;
+        }
+        let (lb, weight, pdf) = if self.smooth {
+            let f = self.fresnel_d(la.z.abs(), la.z > 0.0);
+            (Vec3::new(-la.x, -la.y, la.z), f, f32::INFINITY)
+        } else {
+            let h = self.ggx.sample_visible(la, u);
+            let lb = reflect(la, h);
+            if lb.z * la.z <= 0.0 {
+                return None;
+            }
+            let f = self.fresnel_d(la.dot(h).abs(), la.z > 0.0);
+            let lam_a = self.ggx.lambda(la);
+            // The visible-normal density over the reflection Jacobian 4 |a.h|.
+            let pdf = self.ggx.d(h) / (4.0 * (1.0 + lam_a) * la.z.abs());
+            let g2_over_g1 = (1.0 + lam_a) / (1.0 + lam_a + self.ggx.lambda(lb));
+            (lb, f * g2_over_g1, pdf)
+        };
+        let b = self.world(lb);
+        if !same_side(b, lb) || !(pdf > 0.0) || weight == Rgb::ZERO {
+            return None;
+        }
+        Some(Scatter {
+            dir: b,
+            weight,
+            pdf,
+        })
+    }
+
+    /// Density of `sample_reflection(a, .)` producing `b` (0 for smooth interfaces).
+    pub fn pdf_reflection(&self, a: Vec3, b: Vec3) -> f32 {
+        if self.is_opaque() || self.smooth {
+            return self.pdf(a, b);
+        }
+        if self.facet().is_some() || self.tilt().is_some() {
+            return if a.z * b.z > 0.0 { self.pdf(a, b) } else { 0.0 };
+        }
+        match self.local_pair(a, b) {
+            Some((la, lb)) if la.z * lb.z > 0.0 => {
+                let mut h = (la + lb).normalize();
+                if h.z < 0.0 {
+                    h = -h;
+                }
+                let ah = la.dot(h);
+                if ah * la.z <= 0.0 || lb.dot(h) * lb.z <= 0.0 {
+                    return 0.0;
+                }
+                self.ggx.d_visible(la, h) / (4.0 * ah.abs())
+            }
+            _ => 0.0,
+        }
     }
 
     /// The delta lobes (local `la`): reflection with probability F (`forced_t`: never, and the

@@ -10,6 +10,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod api;
+pub mod batch;
 pub mod coverage;
 pub mod descriptor;
 pub mod estimator;
@@ -22,6 +23,7 @@ pub mod medium;
 pub mod microfacet;
 pub mod microfacet_ms;
 pub mod normal_map;
+pub mod pool;
 pub mod rng;
 pub mod stack;
 pub mod status;

@@ -50,35 +50,35 @@ pub enum Facet {
     },
 }
 
-/// The walk's random numbers: a SplitMix64 stream kept inside the interface, so that the
-/// estimators call `eval`, `sample` and `pdf` as for any other interface. `Stack::seed` seeds it
-/// from the call's seed; each draw advances it (a `Cell`: a resolved stack belongs to one call
-/// on one thread).
-#[derive(Clone, Debug, Default)]
-pub struct WalkRng(Cell<u64>);
+/// The walks' random numbers: a SplitMix64 stream per thread, so that the estimators call
+/// `eval`, `sample` and `pdf` as for any other interface and a resolved stack stays shareable
+/// between threads (the batch calls). Each call seeds it (`Stack::seed`) from its own seed
+/// before it shades, and runs on one thread, so results do not depend on threads or order.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WalkRng;
+
+thread_local! {
+    static WALK: Cell<u64> = const { Cell::new(0) };
+}
 
 impl WalkRng {
-    pub fn seed(&self, seed: u64) {
-        self.0.set(seed);
+    /// Restarts this thread's stream.
+    pub fn seed(seed: u64) {
+        WALK.with(|c| c.set(seed));
     }
 
     /// Uniform in [0, 1).
     #[inline]
     pub fn uniform(&self) -> f32 {
-        let s = self.0.get().wrapping_add(0x9E37_79B9_7F4A_7C15);
-        self.0.set(s);
-        let mut z = s;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 40) as f32 * (1.0 / 16_777_216.0)
-    }
-}
-
-/// The generator's state is no part of the interface's identity.
-impl PartialEq for WalkRng {
-    fn eq(&self, _: &Self) -> bool {
-        true
+        WALK.with(|c| {
+            let s = c.get().wrapping_add(0x9E37_79B9_7F4A_7C15);
+            c.set(s);
+            let mut z = s;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^= z >> 31;
+            (z >> 40) as f32 * (1.0 / 16_777_216.0)
+        })
     }
 }
 

@@ -9,6 +9,7 @@
 use arrayvec::ArrayVec;
 use glam::Vec3;
 
+use crate::coverage::Cover;
 use crate::descriptor::*;
 use crate::frame::Frame;
 use crate::interface::{Interface, Kind};
@@ -16,7 +17,7 @@ use crate::medium::Slab;
 use crate::microfacet::Ggx;
 use crate::status::LayeredStatus;
 use crate::thin_film::Film;
-use crate::validate::{self, Range, MIN_ALPHA};
+use crate::validate::{self, Range, Valid, MIN_ALPHA};
 use crate::Rgb;
 
 pub const MAX: usize = LAYERED_MAX_LAYERS;
@@ -40,6 +41,11 @@ pub struct Stack {
     /// Whether a single-interface stack may be evaluated in closed form (an exact reduction).
     pub closed_form: bool,
     pub estimator: LayeredEstimator,
+    /// The material's partial coverages at this point (empty: the stack is the whole BSDF;
+    /// otherwise it is the variant with every partial layer present, see `coverage.rs`).
+    pub cover: Cover,
+    /// The shading point the stack was resolved at (for the coverage variants).
+    pub point: LayeredShadingPoint,
 }
 
 impl Stack {
@@ -68,17 +74,14 @@ impl Stack {
         if tau == Rgb::ZERO {
             Rgb::ONE
         } else {
-            (-tau / dir.z.abs()).exp()
+            crate::medium::attenuation(tau / dir.z.abs())
         }
     }
 
-    /// Seeds the interfaces' own random numbers (the multiple-scattering walks) from a call's
-    /// seed, without touching the call's sampler.
+    /// Seeds the interfaces' own random numbers (the multiple-scattering and normal-map
+    /// walks, one stream per thread) from a call's seed, without touching the call's sampler.
     pub fn seed(&self, seed: u64) {
-        for (j, it) in self.interfaces.iter().enumerate() {
-            it.rng
-                .seed(crate::rng::mix64(seed ^ (0xA076_1D64_78BD_642F ^ j as u64)));
-        }
+        crate::microfacet_ms::WalkRng::seed(crate::rng::mix64(seed ^ 0xA076_1D64_78BD_642F));
     }
 
     /// Optical depth of gap `g` between its top and depth `z` (inside slab `slab`).
@@ -251,6 +254,8 @@ impl Stack {
             exterior_ior: 1.0,
             closed_form: true,
             estimator: LayeredEstimator::Unidirectional,
+            cover: Cover::default(),
+            point: LayeredShadingPoint::default(),
         }
     }
 }
@@ -287,20 +292,38 @@ pub fn resolve_into(
     note: &mut impl FnMut(Note),
     s: &mut Stack,
 ) -> Result<(), LayeredStatus> {
-    resolve_variant(m, point, reduce, note, s, 0)
+    resolve_valid_into(Valid::status(m)?, point, reduce, note, s)
 }
 
-/// As `resolve_into`, leaving out the layers whose bits are set in `absent` (a coverage
-/// variant, see `coverage.rs`).
+/// As `resolve_into` for a material validated before (the batch calls check once per call).
+/// Layers with coverage 0 are left out; layers with a partial coverage are kept, and the
+/// coverages are kept in `s.cover` (with the point, to resolve the other variants from).
+pub fn resolve_valid_into(
+    m: Valid<'_>,
+    point: &LayeredShadingPoint,
+    reduce: Reduce,
+    note: &mut impl FnMut(Note),
+    s: &mut Stack,
+) -> Result<(), LayeredStatus> {
+    let cover = Cover::new(m.get(), point)?;
+    resolve_variant(m, point, reduce, note, s, cover.absent)?;
+    s.cover = cover;
+    s.point = *point;
+    Ok(())
+}
+
+/// As `resolve_valid_into`, leaving out exactly the layers whose bits are set in `absent` (a
+/// coverage variant, see `coverage.rs`); `s.cover` is then empty.
 pub fn resolve_variant(
-    m: &LayeredMaterial,
+    m: Valid<'_>,
     point: &LayeredShadingPoint,
     reduce: Reduce,
     note: &mut impl FnMut(Note),
     s: &mut Stack,
     absent: u64,
 ) -> Result<(), LayeredStatus> {
-    validate::status(m)?;
+    let m = m.get();
+    s.cover = Cover::default();
     let look = Lookup { m, p: point };
     s.interfaces.clear();
     s.gaps.clear();

@@ -41,6 +41,20 @@ const FIELDS: &[(&str, &CStr)] = &[
     ("alpha", c"alpha"),
     ("medium", c"medium"),
     ("materials", c"materials"),
+    // Keys of the JSON file that have no field of the same name.
+    ("interface", c"interface"),
+    ("two_sided", c"two_sided"),
+    ("textures", c"textures"),
+    ("texture", c"texture"),
+    // Arguments of the batch calls.
+    ("material", c"material"),
+    ("points", c"points"),
+    ("wi", c"wi"),
+    ("wo", c"wo"),
+    ("samples", c"samples"),
+    ("out", c"out"),
+    ("stats", c"stats"),
+    ("row_status", c"row_status"),
 ];
 
 /// Static C string for a field name used in an `Error` (NULL if unknown).
@@ -266,7 +280,10 @@ fn check<const MSG: bool>(m: &LayeredMaterial) -> Result<(), Error> {
                         S::InvalidValue,
                         li,
                         field,
-                        msg!("texture id {} is negative", p.texture),
+                        msg!(
+                            "texture id {} is negative (ids start at 1; 0 is the constant value)",
+                            p.texture
+                        ),
                     ));
                 }
                 if m.texture_fn.is_none() {
@@ -317,7 +334,10 @@ fn check<const MSG: bool>(m: &LayeredMaterial) -> Result<(), Error> {
                     S::InvalidValue,
                     li,
                     "normal_map",
-                    msg!("texture id {} is negative", layer.normal_map),
+                    msg!(
+                        "texture id {} is negative (ids start at 1; 0 is no normal map)",
+                        layer.normal_map
+                    ),
                 ));
             }
             if m.texture_fn.is_none() {
@@ -370,4 +390,25 @@ fn check<const MSG: bool>(m: &LayeredMaterial) -> Result<(), Error> {
         ));
     }
     Ok(())
+}
+
+/// A descriptor that passed validation. The batch calls check a material once and then
+/// resolve it for many rows through `stack::resolve_valid_into`, which takes this as proof.
+#[derive(Clone, Copy, Debug)]
+pub struct Valid<'a>(&'a LayeredMaterial);
+
+impl<'a> Valid<'a> {
+    /// As `validate`, with the full error (and its message) on failure.
+    pub fn check(m: &'a LayeredMaterial) -> Result<Self, Error> {
+        validate(m).map(|()| Valid(m))
+    }
+
+    /// As `status`: no message, no allocation.
+    pub fn status(m: &'a LayeredMaterial) -> Result<Self, LayeredStatus> {
+        status(m).map(|()| Valid(m))
+    }
+
+    pub fn get(self) -> &'a LayeredMaterial {
+        self.0
+    }
 }

@@ -319,7 +319,7 @@ fn constant_texels_answer_texture_ids() {
         &["--texel expects ID=X,Y,Z[,W]"],
     );
     assert_fails(
-        &["albedo", &f, "--wi", "0,0,1", "--texel", "-1=1"],
+        &["albedo", &f, "--wi", "0,0,1", "--texel", "0=1"],
         &["--texel expects"],
     );
 }

@@ -20,7 +20,7 @@ fn ms(mut l: LayeredLayer) -> LayeredLayer {
 fn interface_of(m: &LayeredMaterial, seed: u64) -> Interface {
     let s = layered::stack::resolve(m, &point()).unwrap();
     s.seed(seed);
-    s.interfaces[0].clone()
+    s.interfaces[0]
 }
 
 /// R + T as the integral of eval: `eval / pdf` over directions from the exact-density mixture.
@@ -260,6 +260,17 @@ fn estimators_agree_on_a_multiple_scattering_stack() {
         let (b, sb) = eval_mean(&m, wi, wo, 300_000, 400 + k as u64);
         let se: V3 = std::array::from_fn(|i| su[i].hypot(sb[i]));
         assert_close(&format!("uni vs bidir, case {k}"), u, b, se, 4.5, 1e-4);
+        m.estimator = LayeredEstimator::RandomWalk as u32;
+        let (r, sr) = eval_mean(&m, wi, wo, 300_000, 500 + k as u64);
+        let se: V3 = std::array::from_fn(|i| su[i].hypot(sr[i]));
+        assert_close(
+            &format!("uni vs random walk, case {k}"),
+            u,
+            r,
+            se,
+            4.5,
+            1e-4,
+        );
     }
 }
 

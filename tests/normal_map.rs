@@ -27,7 +27,7 @@ fn mapped(layers: &[LayeredLayer], at: usize, tilt: &'static f32) -> LayeredMate
     let mut m = material(layers);
     m.texture_fn = Some(tilted_normal);
     m.texture_user = tilt as *const f32 as *mut std::ffi::c_void;
-    m.layers[at].normal_map = 0;
+    m.layers[at].normal_map = 1;
     m
 }
 
@@ -115,7 +115,7 @@ fn sample_matches_eval_under_a_tilted_map() {
 fn interface_of(m: &LayeredMaterial, seed: u64) -> layered::interface::Interface {
     let s = layered::stack::resolve(m, &point()).unwrap();
     s.seed(seed);
-    s.interfaces[0].clone()
+    s.interfaces[0]
 }
 
 #[test]

@@ -121,7 +121,7 @@ fn sweep_points() -> Vec<Point> {
         let mut m = sweep_base(0.1, 1.0, 0.8, 2);
         m.texture_fn = Some(tilted_normal);
         m.texture_user = t as *const f32 as *mut std::ffi::c_void;
-        m.layers[0].normal_map = 0;
+        m.layers[0].normal_map = 1;
         add(format!("normal-map tilt {t}"), m, wi0, wo0);
     }
     v
@@ -186,10 +186,12 @@ fn ours_is_finite_non_negative_and_bounded_across_the_sweeps() {
             if !mean.iter().all(|x| x.is_finite()) {
                 return Some(format!("{}: non-finite mean {mean:?}", p.what));
             }
-            // A normal map tilted past 80 degrees (black before the microfacet-based model)
-            // is a walk on a nearly vertical facet and its mirror, each hit estimated by next
-            // events on the glossy facet: measured 0.11 there.
-            let max_rse = if p.what == "normal-map tilt 85" {
+            // A strongly tilted normal map (black past 60 degrees before the microfacet-based
+            // model) is a walk on the tilted facet and its mirror, each hit estimated by next
+            // events on the glossy facet, and the strategies that divide by an exact density
+            // use its single-scattering paths: measured 0.13 at 45, 0.19 at 75, 0.11 at 85.
+            let tilted = ["normal-map tilt 45", "normal-map tilt 60", "normal-map tilt 75"];
+            let max_rse = if p.what == "normal-map tilt 85" || tilted.contains(&p.what.as_str()) {
                 2.5 * MAX_RSE
             } else {
                 MAX_RSE

@@ -27,7 +27,8 @@ static void usage(FILE *f) {
             "  --seed S           random seed (default 1); same seed => same image\n"
             "  --threads N        worker threads (default: all CPUs); does not change the image\n"
             "  --estimator NAME   layered estimator of every material: unidirectional (ours),\n"
-            "                     bidirectional (GHZ18 baseline) or approximate\n"
+            "                     bidirectional (GHZ18 baseline), random_walk (pbrt-v4\n"
+            "                     baseline) or approximate\n"
             "  --out FILE         output stem: writes FILE.png and FILE.pfm (default out/render)\n"
             "  --reference FILE   PFM to compare with: prints MSE and relative MSE\n"
             "  --camera X,Y,Z,TX,TY,TZ,FOV  eye, target and vertical field of view in degrees\n"
@@ -153,10 +154,11 @@ int main(int argc, char **argv) {
         } else if (strcmp(a, "--estimator") == 0) {
             if (strcmp(v, "unidirectional") == 0) estimator = LAYERED_ESTIMATOR_UNIDIRECTIONAL;
             else if (strcmp(v, "bidirectional") == 0) estimator = LAYERED_ESTIMATOR_BIDIRECTIONAL;
+            else if (strcmp(v, "random_walk") == 0) estimator = LAYERED_ESTIMATOR_RANDOM_WALK;
             else if (strcmp(v, "approximate") == 0) estimator = LAYERED_ESTIMATOR_APPROXIMATE;
             else
-                return die("--estimator: unknown estimator '%s' (expected unidirectional, bidirectional "
-                           "or approximate)", v);
+                return die("--estimator: unknown estimator '%s' (expected unidirectional, bidirectional, "
+                           "random_walk or approximate)", v);
         } else if (strcmp(a, "--out") == 0) {
             out = v;
         } else if (strcmp(a, "--reference") == 0) {
@@ -208,6 +210,9 @@ int main(int argc, char **argv) {
             return die("%s", err);
         }
     }
+    if (scene.nlights == 0 && !scene.has_env)
+        fprintf(stderr, "pathtracer: warning: the scene has no emitter (no MTL material with Ke > 0 "
+                        "on a triangle of non-zero area, and no --env): the image will be black\n");
     vec3 lo = v3(INFINITY, INFINITY, INFINITY), hi = vscale(lo, -1.0f);
     for (size_t i = 0; i < scene.npos; i++) {
         vec3 p = load3(&scene.pos[3 * i]);
@@ -257,9 +262,9 @@ int main(int argc, char **argv) {
         rc = 1;
     }
     if (rc == 0) {
-        printf("rendered %dx%d, %d spp, %d threads, in %.2f s (%.3f Mpaths/s): %s %s\n", o.width,
-               o.height, r.spp, o.threads, r.seconds, r.seconds > 0 ? r.paths / r.seconds * 1e-6 : 0.0,
-               png, pfm);
+        printf("rendered %dx%d, %d spp, %d thread%s, in %.3f s (%.3f Mpaths/s): %s %s\n", o.width,
+               o.height, r.spp, o.threads, o.threads == 1 ? "" : "s", r.seconds,
+               r.seconds > 0 ? r.paths / r.seconds * 1e-6 : 0.0, png, pfm);
     }
     if (rc == 0 && reference) {
         int rw, rh;

@@ -84,7 +84,7 @@ struct Args {
 fn parse_texel(s: &str) -> Result<(i32, [f32; 4]), Fail> {
     let bad = || {
         usage_error(format!(
-            "--texel expects ID=X,Y,Z[,W] (ID an integer >= 0, finite numbers), got \"{s}\""
+            "--texel expects ID=X,Y,Z[,W] (ID an integer >= 1, finite numbers), got \"{s}\""
         ))
     };
     let (id, v) = s.split_once('=').ok_or_else(bad)?;
@@ -92,7 +92,7 @@ fn parse_texel(s: &str) -> Result<(i32, [f32; 4]), Fail> {
         .trim()
         .parse::<i32>()
         .ok()
-        .filter(|i| *i >= 0)
+        .filter(|i| *i >= 1)
         .ok_or_else(bad)?;
     let parts: Vec<f32> = v
         .split(',')

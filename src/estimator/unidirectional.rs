@@ -24,13 +24,17 @@
 //! the entry has no competitor (`w_B = 1`); after any other vertex it is not made (`w_B = 0`).
 //! Medium vertices use the chain only (the paper's choice).
 //!
-//! **sample** is the plain random walk from `wi`; its throughput is the sample weight.
+//! **sample** is a weighted random walk from `wi`: absorption (media, Fresnel, albedo) stays in
+//! the throughput, which is the sample weight, and a path ends by Russian roulette only once
+//! its throughput falls below `ROULETTE_BELOW`. eval's light path does the same after interface
+//! events; after a medium vertex it keeps the analog roulette (survival = throughput), which in
+//! dense media saves more time than the extra vertices would save variance.
 
 use arrayvec::ArrayVec;
 use glam::Vec3;
 
 use crate::interface::Interface;
-use crate::medium::{phase, sample_hg, Flight};
+use crate::medium::{attenuation, phase, sample_hg, Flight};
 use crate::rng::Sampler;
 use crate::stack::{Stack, MAX};
 use crate::Rgb;
@@ -135,18 +139,25 @@ impl Pos {
     }
 }
 
-/// Russian roulette on the throughput; false ends the path.
+/// Throughput below which Russian roulette starts. Above it a path goes on with its weight
+/// (absorption, Fresnel and albedo losses stay in the throughput instead of ending paths at
+/// random), which is where most of the variance of an analog walk came from.
+pub const ROULETTE_BELOW: f32 = 0.25;
+
+/// Russian roulette on the throughput; false ends the path. Below `ROULETTE_BELOW` a path
+/// survives with probability `max(beta) / ROULETTE_BELOW`, so survivors carry at least that.
 #[inline]
-fn roulette(beta: &mut Rgb, rng: &mut Sampler) -> bool {
+pub fn roulette(beta: &mut Rgb, below: f32, rng: &mut Sampler) -> bool {
     let q = beta.max_element();
     if !(q > 0.0) || !q.is_finite() {
         return false;
     }
-    if q < 1.0 {
-        if rng.uniform() >= q {
+    if q < below {
+        let p = q / below;
+        if rng.uniform() >= p {
             return false;
         }
-        *beta /= q;
+        *beta /= p;
     }
     true
 }
@@ -262,12 +273,14 @@ enum Prev {
     Entry,
     /// Light sent down into the gap under the top (by the entry's refraction, a medium vertex
     /// or a reflection under the top), with the density of that direction: the first
-    /// direction of a path the three-way MIS covers.
-    DownFrom(f32),
+    /// direction of a path the three-way MIS covers; and, for a reflection under the top of
+    /// light the base sent up, the relative density `x` of the fourth strategy (see
+    /// `four_weights`), else 0.
+    DownFrom(f32, f32),
     /// A reflection on the exit side of an interface, with the density of its sampled
-    /// direction, and, when the light came straight from `DownFrom`, that density and the
-    /// density of the reflection sampled backwards (from the reflected direction).
-    ExitReflection(f32, Option<(f32, f32)>),
+    /// direction, and, when the light came straight from `DownFrom`, that density, the
+    /// density of the reflection sampled backwards (from the reflected direction) and `x`.
+    ExitReflection(f32, Option<(f32, f32, f32)>),
     Other,
 }
 
@@ -295,7 +308,7 @@ fn next_prev(prev: Prev, reflected: bool, from_exit_side: bool, delta: bool, pdf
 }
 
 /// Roughness below which the interface under the top counts as narrow (see `eval_path`).
-const NARROW_ALPHA: f32 = 0.03;
+const NARROW_ALPHA: f32 = 0.25;
 
 /// Whether the three-way MIS applies to light that is sent down into gap 1 (under the top),
 /// reflects once on the interface below and leaves straight up through the top: light
@@ -313,6 +326,27 @@ fn three_way(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
             stack.interfaces[1].kind,
             crate::interface::Kind::Diffuse { .. }
         )
+}
+
+/// Whether `wi -> wo` lies off the specular peak of the base under the top: the half vector of
+/// the two directions refracted (smoothly) into the gap is more than two roughness widths
+/// from the normal, or a refraction is impossible. A function of the stack and the directions
+/// only, so choosing strategies by it keeps the estimator unbiased.
+fn off_peak(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
+    let top = &stack.interfaces[0];
+    let eta = top.eta_below / top.eta_above;
+    let inside = |w: Vec3| {
+        let t = Vec3::new(w.x / eta, w.y / eta, 0.0);
+        let z2 = 1.0 - t.length_squared();
+        (z2 > 0.0).then(|| Vec3::new(t.x, t.y, z2.sqrt()))
+    };
+    let (Some(a), Some(b)) = (inside(wi), inside(wo)) else {
+        return true;
+    };
+    let h = a + b;
+    let g = stack.interfaces[1].ggx;
+    let (x, y) = (h.x / (h.z * g.ax), h.y / (h.z * g.ay));
+    x * x + y * y > 4.0
 }
 
 /// The chain's link under the top reflected backwards by the interface below it: light that
@@ -341,32 +375,81 @@ impl Reflected {
             up: s.dir,
             a,
             p_rev: s.pdf,
-            p_fwd: base.pdf(s.dir, l.u),
+            p_fwd: base.pdf(s.dir, l.u) * crossing(scattering_depth(stack, 1, None), l.u),
             p_chain: l.pdf,
         })
     }
 
     /// Weight of the backward-sampled strategy for a vertex sending light down along
-    /// `-up` with density `p_down`.
+    /// `-up` with density `p_down` (and fourth-strategy density `x`).
     #[inline]
-    fn weight(&self, p_down: f32) -> f32 {
-        three_weights(p_down, self.p_chain, self.p_fwd, self.p_rev)[2]
+    fn weight(&self, p_down: f32, x: f32) -> f32 {
+        four_weights(p_down, self.p_chain, self.p_fwd, self.p_rev, x)[2]
     }
 }
 
-/// Balance heuristic over the three strategies for a path wi -> (top) d1 -> (base) d2 -> (top)
-/// -> wo, from the directions' densities: `p1` of d1 by the entry refraction, `pc` of d2 by the
-/// chain, `pf` of d2 by the base given d1, `pr` of d1 by the base given d2. Returns the
-/// weights of (chain connection at the base, transmission connection at the top, the
-/// base sampled from the chain and connected to the entry).
+/// The reflected link reflected once more, backwards by the top seen from below: light the
+/// base sends up along `up2` reflects under the top into `-r.up` and then follows `r` to the
+/// exit. `a` is the value from the top's reflection to the exit over `p_rev` (the density of
+/// `-up2` sampled from `-r.up`), `p_down` the top's density of `-r.up` given `up2` times its
+/// crossing factor. Connecting a base vertex to it samples the path base -> top -> base ->
+/// exit from the exit side, where two narrow lobes in a row defeat the other strategies.
+#[derive(Clone, Copy)]
+struct Reflected2 {
+    up2: Vec3,
+    a: Rgb,
+    p_rev: f32,
+    p_down: f32,
+}
+
+impl Reflected2 {
+    fn new(stack: &Stack, r: &Reflected, depth1: f32, rng: &mut Sampler) -> Option<Reflected2> {
+        let top = &stack.interfaces[0];
+        let d = -r.up;
+        let s = top.sample_exact(d, rng.next3())?;
+        if s.dir.z >= 0.0 || s.is_delta() {
+            return None;
+        }
+        let a = top.eval(s.dir, d) * stack.gap_transmittance(1, d) * r.a / s.pdf;
+        Some(Reflected2 {
+            up2: -s.dir,
+            a,
+            p_rev: s.pdf,
+            p_down: top.pdf(s.dir, d) * crossing(depth1, d),
+        })
+    }
+}
+
+/// `x` of a path whose light the base sent up along `-a` with density `p_base` (crossing the
+/// gap under the top by free flight) and that the top reflects from `a` into a direction
+/// from which it samples `a` backwards with density `p_top_rev`: the fourth strategy's
+/// density over the first three's common factor.
 #[inline]
-fn three_weights(p1: f32, pc: f32, pf: f32, pr: f32) -> [f32; 3] {
-    let (a, b, c) = (p1 * pc, p1 * pf, pc * pr);
-    let s = a + b + c;
-    if s > 0.0 && s.is_finite() {
-        [a / s, b / s, c / s]
+fn fourth(p_top_rev: f32, p_base: f32, a: Vec3, depth1: f32) -> f32 {
+    let q = p_base * crossing(depth1, a);
+    if q > 0.0 {
+        p_top_rev / q
     } else {
-        [0.0; 3]
+        0.0
+    }
+}
+
+/// Balance heuristic over the strategies for a path (source) -> d1 -> (base) d2 -> (top) -> wo,
+/// from the directions' densities: `p1` of d1 by the source, `pc` of d2 by the chain, `pf` of
+/// d2 by the base given d1, `pr` of d1 by the base given d2. Returns the weights of (chain
+/// connection at the base, transmission connection at the top, the base sampled from the
+/// chain and connected to the source, and — when the source is a reflection under the top of
+/// light the base sent up, `x > 0` — the top sampled backwards too and connected to that
+/// base vertex; `x` is that strategy's density over the common factor of the others).
+#[inline]
+fn four_weights(p1: f32, pc: f32, pf: f32, pr: f32, x: f32) -> [f32; 4] {
+    let (a, b, c) = (p1 * pc, p1 * pf, pc * pr);
+    let d = c * x;
+    let s = a + b + c + d;
+    if s > 0.0 && s.is_finite() {
+        [a / s, b / s, c / s, d / s]
+    } else {
+        [0.0; 4]
     }
 }
 
@@ -376,6 +459,41 @@ fn balance(a: f32, b: f32) -> f32 {
         a / (a + b)
     } else {
         0.0
+    }
+}
+
+/// Scalar optical depth (channel mean) of the *scattering* slabs of gap `g`, below depth `z` of
+/// slab `from` (or the whole gap): where the walk crosses them it survives a collision only by
+/// chance, with probability about `exp(-depth / |cos|)` (see `crossing`).
+fn scattering_depth(stack: &Stack, g: usize, from: Option<(usize, f32)>) -> f32 {
+    let mut tau = 0.0;
+    let mut top = 0.0;
+    for (i, s) in stack.slabs_of(g).iter().enumerate() {
+        let bottom = top + s.thickness;
+        let part = match from {
+            Some((slab, _)) if i < slab => 0.0,
+            Some((slab, z)) if i == slab => (bottom - z).max(0.0),
+            _ => s.thickness,
+        };
+        if s.scatters {
+            tau += s.sigma_t.element_sum() / 3.0 * part;
+        }
+        top = bottom;
+    }
+    tau
+}
+
+/// The factor a strategy's MIS density takes for crossing `depth` along `dir` by free flight:
+/// a connection carries the transmittance analytically, a sampled direction must get across
+/// without colliding. Any function of the path keeps the weights a partition of unity; this
+/// one (the grey-medium crossing probability) lets dense media hand their paths to the
+/// strategies that cross them analytically.
+#[inline]
+fn crossing(depth: f32, dir: Vec3) -> f32 {
+    if depth > 0.0 {
+        (-depth / dir.z.abs()).exp()
+    } else {
+        1.0
     }
 }
 
@@ -424,6 +542,15 @@ pub fn eval_path(
     let mut chain = Chain::new(wo, rng.next_u64());
     let mut f = Rgb::ZERO;
     let tw = three_way(stack, wi, wo);
+    // Scattering depth of the gap under the top, for the three-way weights.
+    let depth1 = if tw {
+        scattering_depth(stack, 1, None)
+    } else {
+        0.0
+    };
+    // Over a clear gap, near the base's specular peak, the chain connection alone samples the
+    // single bounce well and the other strategies only cost time and dilute its weight.
+    let tw = tw && (depth1 > 0.0 || off_peak(stack, wi, wo));
     // At medium vertices (many per path in dense media) the third strategy pays off only
     // for a narrow lobe below; elsewhere those paths keep the two-way weights.
     let tw_medium = tw && {
@@ -435,11 +562,12 @@ pub fn eval_path(
     } else {
         None
     };
+    let refl2 = refl.and_then(|r| Reflected2::new(stack, &r, depth1, rng));
     if let Some(r) = refl {
         // The entry's refraction connected to the reflected link.
         let top = &stack.interfaces[0];
         let d = -r.up;
-        let w = r.weight(top.pdf_transmission(wi, d));
+        let w = r.weight(top.pdf_transmission(wi, d) * crossing(depth1, d), 0.0);
         f += top.eval(wi, d) * stack.gap_transmittance(1, d) * r.a * w;
     }
     let mut beta = Rgb::ONE;
@@ -447,8 +575,12 @@ pub fn eval_path(
     let mut pos = entry(stack, wi);
     let mut prev = Prev::Entry;
     for _ in 0..PATH_CAP {
+        // Analog roulette after a medium vertex (dense media: many cheap-to-skip vertices),
+        // weighted walk after an interface.
+        let mut rr_below = ROULETTE_BELOW;
         match pos.fly(stack, dir, &mut beta, rng) {
             Event::Scatter => {
+                rr_below = 1.0;
                 stats.vertices += 1;
                 let slab = &stack.slabs_of(pos.gap)[pos.slab as usize];
                 // Optical depth from the top of the gap down to the vertex, for both connections.
@@ -459,7 +591,7 @@ pub fn eval_path(
                     } else {
                         stack.gaps[pos.gap].tau - tau_above
                     };
-                    let t = (-tau / l.u.z.abs()).exp();
+                    let t = attenuation(tau / l.u.z.abs());
                     f += beta * phase(-dir, l.u, slab.g) * t * l.a;
                 }
                 // The three-way weights are a function of the path, so they apply whether or
@@ -470,12 +602,14 @@ pub fn eval_path(
                     let d = -r.up;
                     let p = phase(-dir, d, slab.g);
                     let below = stack.gaps[1].tau - tau_above;
-                    let t = (-below / d.z.abs()).exp();
-                    f += beta * p * t * r.a * r.weight(p);
+                    let t = attenuation(below / d.z.abs());
+                    let depth = scattering_depth(stack, 1, Some((pos.slab as usize, pos.z)));
+                    f += beta * p * t * r.a * r.weight(p * crossing(depth, d), 0.0);
                 }
                 let new_dir = sample_hg(dir, slab.g, rng.next2());
                 prev = if in_gap1 && new_dir.z < 0.0 {
-                    Prev::DownFrom(phase(-dir, new_dir, slab.g))
+                    let depth = scattering_depth(stack, 1, Some((pos.slab as usize, pos.z)));
+                    Prev::DownFrom(phase(-dir, new_dir, slab.g) * crossing(depth, new_dir), 0.0)
                 } else {
                     Prev::Other
                 };
@@ -496,22 +630,26 @@ pub fn eval_path(
                             // A chain link refracted by a smooth interface has no competitor.
                             if exit.k(eg) == 0 || l.pdf == f32::INFINITY {
                                 1.0
-                            } else if let (true, 1, Prev::DownFrom(p1)) = (tw, j, prev) {
-                                three_weights(p1, l.pdf, it.pdf(a, l.u), it.pdf(l.u, a))[0]
+                            } else if let (true, 1, Prev::DownFrom(p1, x)) = (tw, j, prev) {
+                                let pf = it.pdf(a, l.u) * crossing(depth1, l.u);
+                                four_weights(p1, l.pdf, pf, it.pdf(l.u, a), x)[0]
                             } else {
-                                balance(l.pdf, it.pdf(a, l.u))
+                                let depth = scattering_depth(stack, eg, None);
+                                balance(l.pdf, it.pdf(a, l.u) * crossing(depth, l.u))
                             }
                         } else {
                             match prev {
                                 Prev::Entry => 1.0,
                                 Prev::ExitReflection(p, _) if p == f32::INFINITY => 1.0,
-                                Prev::ExitReflection(p, Some((p1, pr))) if j == 0 => {
-                                    three_weights(p1, it.pdf_transmission(l.u, a), p, pr)[1]
+                                Prev::ExitReflection(p, Some((p1, pr, x))) if j == 0 => {
+                                    let pf = p * crossing(depth1, a);
+                                    four_weights(p1, it.pdf_transmission(l.u, a), pf, pr, x)[1]
                                 }
                                 Prev::ExitReflection(p, _) => {
-                                    balance(p, it.pdf_transmission(l.u, a))
+                                    let depth = scattering_depth(stack, pos.gap, None);
+                                    balance(p * crossing(depth, a), it.pdf_transmission(l.u, a))
                                 }
-                                Prev::DownFrom(_) | Prev::Other => 0.0,
+                                Prev::DownFrom(..) | Prev::Other => 0.0,
                             }
                         };
                         if w > 0.0 {
@@ -523,8 +661,26 @@ pub fn eval_path(
                 if let (0, false, Some(r)) = (j, above, refl) {
                     // A reflection under the top, down along the reflected link.
                     let d = -r.up;
-                    let w = r.weight(it.pdf(a, d));
+                    let x = match prev {
+                        Prev::ExitReflection(p, _) => fourth(it.pdf(d, a), p, a, depth1),
+                        _ => 0.0,
+                    };
+                    let w = r.weight(it.pdf(a, d) * crossing(depth1, d), x);
                     f += beta * it.eval(a, d) * stack.gap_transmittance(1, d) * r.a * w;
+                }
+                if let (1, true, Some(r), Some(r2)) = (j, above, refl, refl2) {
+                    // A base vertex sending light up to the top and back along the twice
+                    // reflected link.
+                    let pb = it.pdf(a, r2.up2);
+                    let x = fourth(r2.p_rev, pb, -r2.up2, depth1);
+                    let w = four_weights(r2.p_down, r.p_chain, r.p_fwd, r.p_rev, x)[3];
+                    if w > 0.0 {
+                        f += beta
+                            * it.eval(a, r2.up2)
+                            * stack.gap_transmittance(1, r2.up2)
+                            * r2.a
+                            * w;
+                    }
                 }
                 let s = if outermost(stack, j, above) {
                     it.sample_transmission(a, rng.next2())
@@ -537,10 +693,16 @@ pub fn eval_path(
                 beta *= s.weight;
                 let reflected = (s.dir.z > 0.0) == (a.z > 0.0);
                 prev = match (tw, j, prev) {
-                    (true, 0, Prev::Entry) => Prev::DownFrom(s.pdf),
-                    (true, 0, _) if reflected && !above => Prev::DownFrom(s.pdf),
-                    (true, 1, Prev::DownFrom(p1)) if reflected => {
-                        Prev::ExitReflection(s.pdf, Some((p1, it.pdf(s.dir, a))))
+                    (true, 0, Prev::Entry) => Prev::DownFrom(s.pdf * crossing(depth1, s.dir), 0.0),
+                    (true, 0, _) if reflected && !above => {
+                        let x = match prev {
+                            Prev::ExitReflection(p, _) => fourth(it.pdf(s.dir, a), p, a, depth1),
+                            _ => 0.0,
+                        };
+                        Prev::DownFrom(s.pdf * crossing(depth1, s.dir), x)
+                    }
+                    (true, 1, Prev::DownFrom(p1, x)) if reflected => {
+                        Prev::ExitReflection(s.pdf, Some((p1, it.pdf(s.dir, a), x)))
                     }
                     _ => next_prev(prev, reflected, from_exit_side, s.is_delta(), s.pdf),
                 };
@@ -549,7 +711,7 @@ pub fn eval_path(
                 pos = Pos::enter(stack, gap, dir.z < 0.0);
             }
         }
-        if !roulette(&mut beta, rng) {
+        if !roulette(&mut beta, rr_below, rng) {
             return f;
         }
     }
@@ -590,7 +752,7 @@ pub fn sample_path(
                 pos = Pos::enter(stack, gap, dir.z < 0.0);
             }
         }
-        if !roulette(&mut beta, rng) {
+        if !roulette(&mut beta, ROULETTE_BELOW, rng) {
             return None;
         }
     }

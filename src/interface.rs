@@ -266,7 +266,8 @@ impl Interface {
             return 0.0;
         }
         if let Some(t) = self.tilt() {
-            return t.combine(a, b, |x, y| self.pdf_local(x, y));
+            let once = t.combine(a, b, |x, y| self.pdf_local(x, y));
+            return (1.0 - DEFENSIVE) * once + DEFENSIVE * self.uniform_pdf(a, b);
         }
         let Some((a, b)) = self.local_pair(a, b) else {
             return 0.0;
@@ -414,14 +415,42 @@ impl Interface {
         self.frame.filter(|_| !self.smooth).map(Tilt::new)
     }
 
+    /// Density of the defensive uniform lobe of a normal map's exact sampler: the whole sphere
+    /// for a dielectric, the upper hemisphere for an opaque interface.
+    fn uniform_pdf(&self, a: Vec3, b: Vec3) -> f32 {
+        if !self.is_opaque() {
+            0.25 / PI
+        } else if a.z > 0.0 && b.z > 0.0 {
+            0.5 / PI
+        } else {
+            0.0
+        }
+    }
+
+    /// Samples `uniform_pdf` (`u[2]` picks the side of a dielectric).
+    fn uniform_dir(&self, a: Vec3, u: [f32; 3]) -> Vec3 {
+        let d = uniform_hemisphere([u[0], u[1]]);
+        let same = self.is_opaque() || u[2] < 0.5;
+        if same == (a.z > 0.0) {
+            d
+        } else {
+            -d
+        }
+    }
+
     fn sample_with(&self, a: Vec3, u: [f32; 3], exact: bool) -> Option<Scatter> {
         if let Some(t) = self.tilt() {
             // Exact: the single-scattering paths (closed-form density), weighted by the walk's
             // estimate of the BSDF; otherwise the walk itself.
             let (b, weight) = if exact {
-                let (b, _) = t.sample_once(a, &mut || self.rng.uniform(), |la| {
-                    self.sample_local(la, u, true).map(|(lb, w, _)| (lb, w))
-                })?;
+                let b = if self.rng.uniform() < DEFENSIVE {
+                    self.uniform_dir(a, u)
+                } else {
+                    t.sample_once(a, &mut || self.rng.uniform(), |la| {
+                        self.sample_local(la, u, true).map(|(lb, w, _)| (lb, w))
+                    })?
+                    .0
+                };
                 (b, Rgb::ZERO)
             } else {
                 t.sample(a, &OnP(self))?
@@ -547,9 +576,19 @@ impl Interface {
         if let Some(t) = self.tilt() {
             // As in `sample_with`; the walk counts only when it leaves on the other side.
             let (b, weight) = if exact {
-                let (b, _) = t.sample_once(a, &mut || self.rng.uniform(), |la| {
-                    self.sample_t_local(la, u, true).map(|(lb, w, _)| (lb, w))
-                })?;
+                let b = if self.rng.uniform() < DEFENSIVE {
+                    let d = uniform_hemisphere(u);
+                    if a.z > 0.0 {
+                        -d
+                    } else {
+                        d
+                    }
+                } else {
+                    t.sample_once(a, &mut || self.rng.uniform(), |la| {
+                        self.sample_t_local(la, u, true).map(|(lb, w, _)| (lb, w))
+                    })?
+                    .0
+                };
                 (b, Rgb::ZERO)
             } else {
                 t.sample(a, &OnP(self))?
@@ -773,7 +812,8 @@ impl Interface {
             if a.z * b.z >= 0.0 {
                 return 0.0;
             }
-            return t.combine(a, b, |x, y| self.pdf_t_local(x, y));
+            let once = t.combine(a, b, |x, y| self.pdf_t_local(x, y));
+            return (1.0 - DEFENSIVE) * once + DEFENSIVE * 0.5 / PI;
         }
         match self.local_pair(a, b) {
             Some((la, lb)) if la.z * lb.z < 0.0 => self.pdf_t_local(la, lb),
@@ -801,6 +841,11 @@ impl normal_map::Facet for OnP<'_> {
         self.0.rng.uniform()
     }
 }
+
+/// Share of a normal map's exact sampler given to a uniform lobe: the single-scattering paths
+/// miss directions that only several scatterings on the tilted facet reach (e.g. out of a
+/// dielectric past total internal reflection), where the walk's BSDF is not 0.
+const DEFENSIVE: f32 = 0.1;
 
 /// Mean over the channels: the probability with which an RGB reflectance picks reflection.
 #[inline]

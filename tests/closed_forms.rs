@@ -514,6 +514,8 @@ fn rotated_anisotropy_swaps_the_roughnesses() {
 /// projected onto the tilted plane (the documented convention), so the anisotropy turns with
 /// the normal. Checked against the closed form evaluated in a frame built here.
 #[test]
+#[ignore = "the micro-frame model it checks was replaced by the microfacet-based normal mapping \
+            of issue 12 (src/normal_map.rs), which has no closed form; tests/normal_map.rs"]
 fn normal_mapped_anisotropic_conductor_is_the_closed_form() {
     unsafe extern "C" fn tilted(
         _: *mut std::ffi::c_void,
@@ -533,7 +535,7 @@ fn normal_mapped_anisotropic_conductor_is_the_closed_form() {
         av,
     )]);
     m.texture_fn = Some(tilted);
-    m.layers[0].normal_map = 0;
+    m.layers[0].normal_map = 1;
     let (t, p) = (25f64.to_radians(), 60f64.to_radians());
     let n = [t.sin() * p.cos(), t.sin() * p.sin(), t.cos()];
     let tx = closed::normalize([1.0 - n[0] * n[0], -n[0] * n[1], -n[0] * n[2]]);

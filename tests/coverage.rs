@@ -1,6 +1,8 @@
 //! Coverage per layer (issue 12): f = c f(with the layer) + (1 - c) f(without it and the
 //! media below it), in eval, sample (albedo) and pdf.
 
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 mod common;
 use common::*;
 use layered::api;

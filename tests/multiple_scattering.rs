@@ -2,6 +2,7 @@
 //! (`eval`, independent of the walk that samples it), reciprocity, sampling against eval, the
 //! exact density of the mixture sampler, and the estimators agreeing on stacks.
 
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 #![allow(clippy::needless_range_loop)]
 
 mod common;
@@ -166,13 +167,23 @@ fn reciprocity() {
 #[test]
 fn sample_matches_eval_single_interfaces() {
     let d = material(&[ms(LayeredLayer::dielectric(1.5, 0.6))]);
-    sample_matches_eval("ms dielectric", &d, dir(40.0, 0.0));
+    let wi = dir(40.0, 0.0);
+    let q = Proposal::default()
+        .cosine_up(0.3)
+        .cosine_down(0.3)
+        .lobe(0.2, proposal::mirror(wi), 0.6)
+        .lobe(0.2, proposal::refracted(wi, 1.5), 0.6);
+    sample_matches_eval("ms dielectric", &d, wi, &q, 400_000, 3_000_000);
     let c = material(&[ms(LayeredLayer::conductor(
         [0.2, 0.92, 1.1],
         [3.91, 2.45, 2.14],
         0.9,
     ))]);
-    sample_matches_eval("ms conductor", &c, dir(65.0, 0.0));
+    let wi = dir(65.0, 0.0);
+    let q = Proposal::default()
+        .cosine_up(0.5)
+        .lobe(0.5, proposal::mirror(wi), 0.8);
+    sample_matches_eval("ms conductor", &c, wi, &q, 400_000, 1_500_000);
 }
 
 #[test]
@@ -186,7 +197,18 @@ fn sample_matches_eval_in_a_stack() {
             0.6,
         )),
     ]);
-    sample_matches_eval("ms coat over ms conductor", &m, dir(30.0, 0.0));
+    let wi = dir(30.0, 0.0);
+    let q = Proposal::default()
+        .cosine_up(0.6)
+        .lobe(0.4, proposal::mirror(wi), 0.5);
+    sample_matches_eval(
+        "ms coat over ms conductor",
+        &m,
+        wi,
+        &q,
+        1_200_000,
+        1_200_000,
+    );
 }
 
 #[test]

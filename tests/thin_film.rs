@@ -2,6 +2,8 @@
 //! limit of a thick film, a quarter-wave anti-reflection coating, energy conservation, the
 //! spectral integral done directly, and the colour cycling with thickness.
 
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 mod common;
 use common::*;
 use glam::Vec3;

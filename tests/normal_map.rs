@@ -117,7 +117,7 @@ fn sample_matches_eval_under_a_tilted_map() {
             .cosine_down(0.2)
             .lobe(0.3, proposal::mirror(wi), 0.8)
             .lobe(0.2, proposal::refracted(wi, 1.5), 0.6);
-        sample_matches_eval(name, &m, wi, &q, 600_000, 1_500_000);
+        sample_matches_eval(name, &m, wi, &q, 1_000_000, 2_200_000);
     }
 }
 

@@ -11,6 +11,7 @@
 
 pub mod api;
 pub mod batch;
+pub mod coverage;
 pub mod descriptor;
 pub mod estimator;
 pub mod ffi;
@@ -20,10 +21,13 @@ pub mod interface;
 pub mod json;
 pub mod medium;
 pub mod microfacet;
+pub mod microfacet_ms;
+pub mod normal_map;
 pub mod pool;
 pub mod rng;
 pub mod stack;
 pub mod status;
+pub mod thin_film;
 pub mod validate;
 
 pub use descriptor::*;

@@ -9,12 +9,14 @@
 use arrayvec::ArrayVec;
 use glam::Vec3;
 
+use crate::coverage::Cover;
 use crate::descriptor::*;
 use crate::frame::Frame;
 use crate::interface::{Interface, Kind};
 use crate::medium::Slab;
 use crate::microfacet::Ggx;
 use crate::status::LayeredStatus;
+use crate::thin_film::Film;
 use crate::validate::{self, Range, Valid, MIN_ALPHA};
 use crate::Rgb;
 
@@ -39,6 +41,11 @@ pub struct Stack {
     /// Whether a single-interface stack may be evaluated in closed form (an exact reduction).
     pub closed_form: bool,
     pub estimator: LayeredEstimator,
+    /// The material's partial coverages at this point (empty: the stack is the whole BSDF;
+    /// otherwise it is the variant with every partial layer present, see `coverage.rs`).
+    pub cover: Cover,
+    /// The shading point the stack was resolved at (for the coverage variants).
+    pub point: LayeredShadingPoint,
 }
 
 impl Stack {
@@ -71,6 +78,12 @@ impl Stack {
         }
     }
 
+    /// Seeds the interfaces' own random numbers (the multiple-scattering and normal-map
+    /// walks, one stream per thread) from a call's seed, without touching the call's sampler.
+    pub fn seed(&self, seed: u64) {
+        crate::microfacet_ms::WalkRng::seed(crate::rng::mix64(seed ^ 0xA076_1D64_78BD_642F));
+    }
+
     /// Optical depth of gap `g` between its top and depth `z` (inside slab `slab`).
     pub fn optical_depth_to(&self, g: usize, slab: usize, z: f32) -> Rgb {
         let mut tau = Rgb::ZERO;
@@ -87,9 +100,9 @@ impl Stack {
 }
 
 /// Context for texture lookups at one shading point.
-struct Lookup<'a> {
-    m: &'a LayeredMaterial,
-    p: &'a LayeredShadingPoint,
+pub(crate) struct Lookup<'a> {
+    pub m: &'a LayeredMaterial,
+    pub p: &'a LayeredShadingPoint,
 }
 
 impl Lookup<'_> {
@@ -127,7 +140,12 @@ impl Lookup<'_> {
         ))
     }
 
-    fn scalar(&self, p: &LayeredParam, layer: usize, range: Range) -> Result<f32, LayeredStatus> {
+    pub(crate) fn scalar(
+        &self,
+        p: &LayeredParam,
+        layer: usize,
+        range: Range,
+    ) -> Result<f32, LayeredStatus> {
         if p.texture == LAYERED_NO_TEXTURE {
             return Ok(p.value[0]);
         }
@@ -171,6 +189,18 @@ impl Lookup<'_> {
         Ok((n.z < 1.0 - 1e-7).then(|| Frame::from_normal(n)))
     }
 
+    /// The thin film of a dielectric or conductor layer, or None (zero thickness).
+    fn film(&self, l: &LayeredLayer, i: usize) -> Result<Option<Film>, LayeredStatus> {
+        let d = self.scalar(&l.film_thickness, i, validate::DENSITY_RANGE)?;
+        if d == 0.0 {
+            return Ok(None);
+        }
+        Ok(Some(Film {
+            thickness_nm: d,
+            ior: self.scalar(&l.film_ior, i, validate::IOR_RANGE)?,
+        }))
+    }
+
     /// GGX roughness, or None for an exactly smooth interface (both alphas 0). A single zero
     /// alpha of an anisotropic pair is raised to the minimum.
     fn ggx(&self, l: &LayeredLayer, i: usize) -> Result<Option<Ggx>, LayeredStatus> {
@@ -212,6 +242,9 @@ pub enum Note {
     },
     /// Layer `layer` became a slab of gap `gap`.
     Medium { layer: usize, gap: usize },
+    /// Layer `layer` is left out: this variant is the part of the surface its coverage (or
+    /// that of the interface above it) does not cover.
+    Uncovered { layer: usize },
 }
 
 impl Stack {
@@ -224,6 +257,8 @@ impl Stack {
             exterior_ior: 1.0,
             closed_form: true,
             estimator: LayeredEstimator::Unidirectional,
+            cover: Cover::default(),
+            point: LayeredShadingPoint::default(),
         }
     }
 }
@@ -264,6 +299,8 @@ pub fn resolve_into(
 }
 
 /// As `resolve_into` for a material validated before (the batch calls check once per call).
+/// Layers with coverage 0 are left out; layers with a partial coverage are kept, and the
+/// coverages are kept in `s.cover` (with the point, to resolve the other variants from).
 pub fn resolve_valid_into(
     m: Valid<'_>,
     point: &LayeredShadingPoint,
@@ -271,7 +308,25 @@ pub fn resolve_valid_into(
     note: &mut impl FnMut(Note),
     s: &mut Stack,
 ) -> Result<(), LayeredStatus> {
+    let cover = Cover::new(m.get(), point)?;
+    resolve_variant(m, point, reduce, note, s, cover.absent)?;
+    s.cover = cover;
+    s.point = *point;
+    Ok(())
+}
+
+/// As `resolve_valid_into`, leaving out exactly the layers whose bits are set in `absent` (a
+/// coverage variant, see `coverage.rs`); `s.cover` is then empty.
+pub fn resolve_variant(
+    m: Valid<'_>,
+    point: &LayeredShadingPoint,
+    reduce: Reduce,
+    note: &mut impl FnMut(Note),
+    s: &mut Stack,
+    absent: u64,
+) -> Result<(), LayeredStatus> {
     let m = m.get();
+    s.cover = Cover::default();
     let look = Lookup { m, p: point };
     s.interfaces.clear();
     s.gaps.clear();
@@ -283,6 +338,10 @@ pub fn resolve_valid_into(
     let mut eta = m.exterior_ior;
     let layers = &m.layers[..m.num_layers as usize];
     for (i, l) in layers.iter().enumerate() {
+        if absent & (1 << i) != 0 {
+            note(Note::Uncovered { layer: i });
+            continue;
+        }
         let kind = LayeredLayerKind::from_u32(l.kind).ok_or(LayeredStatus::InvalidKind)?;
         let null = Interface {
             kind: Kind::Dielectric,
@@ -291,6 +350,9 @@ pub fn resolve_valid_into(
             frame: None,
             eta_above: eta,
             eta_below: eta,
+            ms: false,
+            rng: Default::default(),
+            film: None,
         };
         let interface = match kind {
             LayeredLayerKind::Null => {
@@ -343,6 +405,9 @@ pub fn resolve_valid_into(
                         frame: look.frame(l.normal_map, i)?,
                         eta_above: eta,
                         eta_below: ior,
+                        ms: l.multiple_scattering != 0,
+                        rng: Default::default(),
+                        film: look.film(l, i)?,
                     };
                     eta = ior;
                     it
@@ -360,6 +425,9 @@ pub fn resolve_valid_into(
                     frame: look.frame(l.normal_map, i)?,
                     eta_above: eta,
                     eta_below: eta,
+                    ms: l.multiple_scattering != 0,
+                    rng: Default::default(),
+                    film: look.film(l, i)?,
                 }
             }
             LayeredLayerKind::Diffuse => Interface {
@@ -371,6 +439,9 @@ pub fn resolve_valid_into(
                 frame: look.frame(l.normal_map, i)?,
                 eta_above: eta,
                 eta_below: eta,
+                ms: false,
+                rng: Default::default(),
+                film: None,
             },
         };
         note(Note::Interface {

@@ -269,7 +269,58 @@ fn textures_are_refused_by_the_cli() {
     );
     assert_fails(
         &["albedo", &f, "--wi", "0,0,1"],
-        &["layer 0", "field 'albedo'", "cannot resolve textures"],
+        &["layer 0", "field 'albedo'", "--texel"],
+    );
+}
+
+#[test]
+fn constant_texels_answer_texture_ids() {
+    let f = temp_file(
+        "texel.json",
+        "{\"layers\": [\n  {\"interface\": \"diffuse\", \"albedo\": {\"texture\": 3}, \"normal_map\": 5}\n]}",
+    );
+    // A white Lambertian under a normal map tilted 60 degrees keeps its energy.
+    let v = json_out(&[
+        "albedo",
+        &f,
+        "--wi",
+        "0,0,1",
+        "--texel",
+        "3=1",
+        "--texel",
+        "5=0.866,0,0.5",
+        "--samples",
+        "2000",
+        "--json",
+    ]);
+    let total = rgb(&v, "albedo");
+    assert!(total.iter().all(|t| *t > 0.95 && *t < 1.01), "{total:?}");
+    // A grey albedo texel halves it.
+    let v = json_out(&[
+        "albedo",
+        &f,
+        "--wi",
+        "0,0,1",
+        "--texel=3=0.5,0.5,0.5",
+        "--texel",
+        "5=0,0,1",
+        "--samples",
+        "2000",
+        "--json",
+    ]);
+    let total = rgb(&v, "albedo");
+    assert!(total.iter().all(|t| (t - 0.5).abs() < 1e-3), "{total:?}");
+    assert_fails(
+        &["albedo", &f, "--wi", "0,0,1", "--texel", "3=1"],
+        &["texture 5", "--texel 5="],
+    );
+    assert_fails(
+        &["albedo", &f, "--wi", "0,0,1", "--texel", "3=1,2"],
+        &["--texel expects ID=X,Y,Z[,W]"],
+    );
+    assert_fails(
+        &["albedo", &f, "--wi", "0,0,1", "--texel", "0=1"],
+        &["--texel expects"],
     );
 }
 
@@ -500,6 +551,32 @@ fn pdf_json() {
     let o = layered(&["pdf", &m, "--wi", "0,0,1", "--wo", "0,0,1"]);
     assert_eq!(o.code, 0, "{}", o.stderr);
     assert!(o.stdout.starts_with("pdf = "), "{}", o.stdout);
+}
+
+#[test]
+fn describe_shows_the_issue_12_fields() {
+    let path = temp_file(
+        "describe12.json",
+        r#"{"layers": [
+            {"interface": "dielectric", "ior": 1.5, "alpha": 0.3, "multiple_scattering": true,
+             "coverage": 0.4, "thin_film": {"thickness_nm": 200, "ior": 1.33}, "normal_map": 2},
+            {"interface": "conductor", "eta": 1, "k": 1, "alpha": 0.1}
+        ]}"#,
+    );
+    let o = layered(&["describe", &path, "--texel", "2=0.5,0,0.866"]);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    for needle in [
+        "multiple scattering (energy conserving)",
+        "thin film 200 nm of IOR 1.33",
+        "normal map tilted to (0.500, 0.000, 0.866) (microfacet-based",
+        "coverage 0.4",
+    ] {
+        assert!(
+            o.stdout.contains(needle),
+            "missing {needle:?} in:\n{}",
+            o.stdout
+        );
+    }
 }
 
 #[test]

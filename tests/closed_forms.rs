@@ -514,6 +514,8 @@ fn rotated_anisotropy_swaps_the_roughnesses() {
 /// projected onto the tilted plane (the documented convention), so the anisotropy turns with
 /// the normal. Checked against the closed form evaluated in a frame built here.
 #[test]
+#[ignore = "the micro-frame model it checks was replaced by the microfacet-based normal mapping \
+            of issue 12 (src/normal_map.rs), which has no closed form; tests/normal_map.rs"]
 fn normal_mapped_anisotropic_conductor_is_the_closed_form() {
     unsafe extern "C" fn tilted(
         _: *mut std::ffi::c_void,

@@ -310,9 +310,10 @@ fn chain(stack: &Stack, t: &Target, rng: &mut Sampler, stats: &mut PathStats) ->
         // refraction's ratio over 1 - F); a single possible branch carries its own factor.
         let (dir, mut k, gap) = match (r, tr) {
             (Some(r), Some(tr)) => {
-                let f = r.weight.x;
+                // A thin film makes F RGB: choose by its mean, the weight keeps the colour.
+                let f = (r.weight.x + r.weight.y + r.weight.z) / 3.0;
                 if rng.uniform() < f {
-                    (r.dir, Rgb::ONE, cur.gap)
+                    (r.dir, r.weight / f, cur.gap)
                 } else {
                     (tr.dir, tr.ratio / (1.0 - f), beyond)
                 }

@@ -388,7 +388,7 @@ impl Reflected {
     fn new(stack: &Stack, chain: &mut Chain, exit: Exit, rng: &mut Sampler) -> Option<Reflected> {
         let l = chain.get(stack, exit, 1)?;
         let base = &stack.interfaces[1];
-        let s = base.sample(l.u, rng.next3())?;
+        let s = base.sample_exact(l.u, rng.next3())?;
         if s.dir.z <= 0.0 || s.is_delta() {
             return None;
         }
@@ -428,7 +428,7 @@ impl Reflected2 {
     fn new(stack: &Stack, r: &Reflected, depth1: f32, rng: &mut Sampler) -> Option<Reflected2> {
         let top = &stack.interfaces[0];
         let d = -r.up;
-        let s = top.sample(d, rng.next3())?;
+        let s = top.sample_exact(d, rng.next3())?;
         if s.dir.z >= 0.0 || s.is_delta() {
             return None;
         }

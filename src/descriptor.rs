@@ -28,7 +28,8 @@ pub enum LayeredLayerKind {
     Conductor = 2,
     /// Lambertian diffuse reflector (opaque base) with RGB `albedo`.
     Diffuse = 3,
-    /// Homogeneous participating medium: `thickness`, `sigma_t`, single-scattering `albedo`, `g`.
+    /// Homogeneous participating medium: `thickness`, `sigma_t`, single-scattering `albedo`, and
+    /// its `phase` function (Henyey-Greenstein `g`, or SGGX `sggx_diag`/`sggx_offdiag`).
     Medium = 4,
 }
 
@@ -42,6 +43,29 @@ impl LayeredLayerKind {
             4 => Self::Medium,
             _ => return None,
         })
+    }
+}
+
+/// Phase function of a medium (`LayeredLayer::phase`).
+#[repr(u32)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LayeredPhase {
+    /// Henyey-Greenstein with asymmetry `g`; the same extinction `sigma_t` in every direction.
+    /// The default.
+    HenyeyGreenstein = 0,
+    /// SGGX specular microflakes (Heitz et al. 2015) with the matrix S of `sggx_diag` and
+    /// `sggx_offdiag`: extinction `sigma_t * sqrt(w^T S w)` along `w` (S normalised so its
+    /// largest eigenvalue is 1), for fibres, brushed lacquers, sheen and velvet. `g` is ignored.
+    Sggx = 1,
+}
+
+impl LayeredPhase {
+    pub fn from_u32(v: u32) -> Option<Self> {
+        match v {
+            0 => Some(Self::HenyeyGreenstein),
+            1 => Some(Self::Sggx),
+            _ => None,
+        }
     }
 }
 
@@ -131,6 +155,19 @@ pub struct LayeredLayer {
     pub sigma_t: LayeredParam,
     /// Medium: Henyey-Greenstein asymmetry in [-0.999, 0.999].
     pub g: LayeredParam,
+    /// Medium: the phase function, a `LayeredPhase` (default `LAYERED_PHASE_HENYEY_GREENSTEIN`).
+    pub phase: u32,
+    /// Medium with `LAYERED_PHASE_SGGX`: the SGGX matrix S in the local frame (z = normal,
+    /// x = tangent), its diagonal (Sxx, Syy, Szz) in [0, 1e6] (default 1, 1, 1) ...
+    pub sggx_diag: LayeredParam,
+    /// ... and its off-diagonal entries (Sxy, Sxz, Syz) in [-1e6, 1e6] (default 0). S must be
+    /// positive semi-definite and non-zero; only its shape matters: it is divided by its
+    /// largest eigenvalue (so `sigma_t` is the extinction along the direction of largest
+    /// projected area, and any multiple of the identity is an isotropic medium), and
+    /// eigenvalues below 1e-4 of the largest are raised to that. Textured entries are clamped
+    /// into their ranges, then S's eigenvalues into [1e-4, 1] of the largest (a zero S is
+    /// isotropic).
+    pub sggx_offdiag: LayeredParam,
 }
 
 /// Argument of the texture callback.
@@ -258,7 +295,8 @@ impl Default for LayeredError {
 }
 
 impl LayeredLayer {
-    /// Defaults: a null interface with IOR 1.5, roughness 0.1, unit albedo, unit medium.
+    /// Defaults: a null interface with IOR 1.5, roughness 0.1, unit albedo, unit medium
+    /// (Henyey-Greenstein, g = 0; an SGGX matrix S = identity).
     pub const fn default_layer() -> Self {
         Self {
             kind: LayeredLayerKind::Null as u32,
@@ -272,6 +310,9 @@ impl LayeredLayer {
             thickness: LayeredParam::constant(1.0),
             sigma_t: LayeredParam::constant(1.0),
             g: LayeredParam::constant(0.0),
+            phase: LayeredPhase::HenyeyGreenstein as u32,
+            sggx_diag: LayeredParam::constant(1.0),
+            sggx_offdiag: LayeredParam::constant(0.0),
         }
     }
 }
@@ -348,6 +389,15 @@ impl LayeredLayer {
             albedo: LayeredParam::rgb(albedo),
             g: LayeredParam::constant(g),
             ..Self::default_layer()
+        }
+    }
+    /// A medium with the SGGX phase function of `s = [Sxx, Syy, Szz, Sxy, Sxz, Syz]`.
+    pub fn sggx_medium(thickness: f32, sigma_t: [f32; 3], albedo: [f32; 3], s: [f32; 6]) -> Self {
+        Self {
+            phase: LayeredPhase::Sggx as u32,
+            sggx_diag: LayeredParam::rgb([s[0], s[1], s[2]]),
+            sggx_offdiag: LayeredParam::rgb([s[3], s[4], s[5]]),
+            ..Self::medium(thickness, sigma_t, albedo, 0.0)
         }
     }
 }

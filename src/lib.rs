@@ -4,7 +4,7 @@
 //! Layered Materials" (EG 2020).
 //!
 //! Data flows one way: `ffi` (C ABI) -> `api` -> `stack` (resolved layers at one shading point)
-//! -> `estimator` -> the BSDF pieces (`microfacet`, `fresnel`, `interface`, `medium`).
+//! -> `estimator` -> the BSDF pieces (`microfacet`, `fresnel`, `interface`, `medium`, `sggx`).
 
 // `!(x > 0.0)` is deliberate throughout: it is true for NaN, which must be rejected too.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -20,6 +20,7 @@ pub mod json;
 pub mod medium;
 pub mod microfacet;
 pub mod rng;
+pub mod sggx;
 pub mod stack;
 pub mod status;
 pub mod validate;

@@ -1,7 +1,12 @@
 //! The stack as resolved at one shading point: textures called once per parameter, normal maps
 //! turned into micro-frames, and the exact reductions applied (null interfaces and
-//! index-matched dielectrics merge the gaps around them, empty media are dropped, nothing below
-//! the first opaque interface is kept).
+//! index-matched dielectrics merge the gaps around them, empty media are dropped, an SGGX
+//! medium whose matrix is a multiple of the identity becomes Henyey-Greenstein with g = 0,
+//! nothing below the first opaque interface is kept).
+//!
+//! Optical depths are per unit depth travelled (`tau / |cos|` is the optical depth along a
+//! direction); with SGGX slabs they depend on the direction, so every query takes it. Gaps
+//! without SGGX slabs answer from the precomputed `Gap::tau`.
 //!
 //! Indexing: interfaces `0..n` top first; gap `g` lies above interface `g` (gap 0 is the
 //! exterior above the stack, gap `n` the exterior below it). Media live in gaps.
@@ -12,8 +17,9 @@ use glam::Vec3;
 use crate::descriptor::*;
 use crate::frame::Frame;
 use crate::interface::{Interface, Kind};
-use crate::medium::Slab;
+use crate::medium::{Phase, Slab};
 use crate::microfacet::Ggx;
+use crate::sggx::Sggx;
 use crate::status::LayeredStatus;
 use crate::validate::{self, Range, MIN_ALPHA};
 use crate::Rgb;
@@ -21,13 +27,16 @@ use crate::Rgb;
 pub const MAX: usize = LAYERED_MAX_LAYERS;
 
 /// A gap between two interfaces: slabs `first..first + count`, total `thickness`, and its
-/// optical depth `tau` (sigma_t times thickness, summed over slabs).
+/// optical depth `tau` (sigma_t times thickness, summed over slabs; for SGGX slabs with the
+/// largest extinction, an upper bound: use `Stack::optical_depth` for a direction).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Gap {
     pub first: u8,
     pub count: u8,
     pub thickness: f32,
     pub tau: Rgb,
+    /// Whether some slab's extinction depends on the direction (SGGX).
+    pub anisotropic: bool,
 }
 
 #[derive(Clone, Debug)]
@@ -63,7 +72,7 @@ impl Stack {
     /// Transmittance through all of gap `g` along `dir`.
     #[inline]
     pub fn gap_transmittance(&self, g: usize, dir: Vec3) -> Rgb {
-        let tau = self.gaps[g].tau;
+        let tau = self.optical_depth(g, dir);
         if tau == Rgb::ZERO {
             Rgb::ONE
         } else {
@@ -71,18 +80,45 @@ impl Stack {
         }
     }
 
-    /// Optical depth of gap `g` between its top and depth `z` (inside slab `slab`).
-    pub fn optical_depth_to(&self, g: usize, slab: usize, z: f32) -> Rgb {
+    /// Optical depth (per unit depth travelled) of all of gap `g` for light along `dir`.
+    #[inline]
+    pub fn optical_depth(&self, g: usize, dir: Vec3) -> Rgb {
+        let gap = &self.gaps[g];
+        if !gap.anisotropic {
+            return gap.tau;
+        }
+        self.slabs_of(g)
+            .iter()
+            .fold(Rgb::ZERO, |t, s| t + s.sigma_t_along(dir) * s.thickness)
+    }
+
+    /// Optical depth (per unit depth travelled) of gap `g` between its top and depth `z`
+    /// (inside slab `slab`) for light along `dir`.
+    pub fn optical_depth_to(&self, g: usize, slab: usize, z: f32, dir: Vec3) -> Rgb {
         let mut tau = Rgb::ZERO;
         let mut top = 0.0;
         for (i, s) in self.slabs_of(g).iter().enumerate() {
+            let sigma = s.sigma_t_along(dir);
             if i == slab {
-                return tau + s.sigma_t * (z - top);
+                return tau + sigma * (z - top);
             }
-            tau += s.sigma_t * s.thickness;
+            tau += sigma * s.thickness;
             top += s.thickness;
         }
         tau
+    }
+
+    /// Transmittance from depth `z` (inside slab `slab`) of gap `g` to the boundary of the gap
+    /// that `dir` points to (up for `dir.z > 0`).
+    #[inline]
+    pub fn transmittance_to_boundary(&self, g: usize, slab: usize, z: f32, dir: Vec3) -> Rgb {
+        let above = self.optical_depth_to(g, slab, z, dir);
+        let tau = if dir.z > 0.0 {
+            above
+        } else {
+            self.optical_depth(g, dir) - above
+        };
+        crate::medium::attenuation(tau / dir.z.abs())
     }
 }
 
@@ -184,8 +220,8 @@ impl Lookup<'_> {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Reduce {
     All,
-    /// Keep null interfaces as pass-through interfaces and empty media as slabs, and never use
-    /// the single-interface closed form.
+    /// Keep null interfaces as pass-through interfaces, empty media as slabs and isotropic
+    /// SGGX media as SGGX, and never use the single-interface closed form.
     Nothing,
 }
 
@@ -197,6 +233,9 @@ pub enum Note {
     Merged { layer: usize },
     /// Layer `layer` is a medium with zero thickness or zero sigma_t: removed.
     EmptyMedium { layer: usize },
+    /// Layer `layer` is an SGGX medium whose matrix is a multiple of the identity: it is
+    /// exactly the isotropic Henyey-Greenstein medium with g = 0, and evaluated as one.
+    IsotropicSggx { layer: usize },
     /// Layers from `layer` on lie below an opaque interface: never reached, dropped.
     BelowOpaque { layer: usize },
     /// Layer `layer` became interface `index` with IOR `above` over `below`.
@@ -290,7 +329,14 @@ pub fn resolve_into(
                 let thickness = look.scalar(&l.thickness, i, validate::DENSITY_RANGE)?;
                 let sigma_t = look.rgb(&l.sigma_t, i, validate::DENSITY_RANGE)?;
                 let albedo = look.rgb(&l.albedo, i, validate::UNIT_RANGE)?;
-                let g = look.scalar(&l.g, i, validate::G_RANGE)?;
+                let phase = if validate::is_sggx(l) {
+                    let d = look.rgb(&l.sggx_diag, i, validate::SGGX_DIAG_RANGE)?;
+                    let o = look.rgb(&l.sggx_offdiag, i, validate::SGGX_OFFDIAG_RANGE)?;
+                    let d = Sggx::new(&[d.x, d.y, d.z, o.x, o.y, o.z]);
+                    Phase::Sggx(d)
+                } else {
+                    Phase::Hg(look.scalar(&l.g, i, validate::G_RANGE)?)
+                };
                 if reduce == Reduce::All && (thickness == 0.0 || sigma_t == Rgb::ZERO) {
                     note(Note::EmptyMedium { layer: i });
                     continue;
@@ -299,13 +345,22 @@ pub fn resolve_into(
                     layer: i,
                     gap: s.gaps.len(),
                 });
-                s.slabs.push(Slab {
+                let phase = match phase {
+                    Phase::Sggx(d) if reduce == Reduce::All && d.is_isotropic() => {
+                        note(Note::IsotropicSggx { layer: i });
+                        Phase::Hg(0.0)
+                    }
+                    p => p,
+                };
+                let slab = Slab {
                     thickness,
                     sigma_t,
                     albedo,
-                    g,
+                    phase,
                     scatters: albedo != Rgb::ZERO && sigma_t != Rgb::ZERO,
-                });
+                };
+                gap.anisotropic |= slab.is_anisotropic();
+                s.slabs.push(slab);
                 gap.count += 1;
                 gap.thickness += thickness;
                 gap.tau += sigma_t * thickness;

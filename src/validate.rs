@@ -31,6 +31,10 @@ const FIELDS: &[(&str, &CStr)] = &[
     ("thickness", c"thickness"),
     ("sigma_t", c"sigma_t"),
     ("g", c"g"),
+    ("phase", c"phase"),
+    ("sggx_diag", c"sggx_diag"),
+    ("sggx_offdiag", c"sggx_offdiag"),
+    ("sggx", c"sggx"),
     ("layers", c"layers"),
     ("alpha", c"alpha"),
     ("medium", c"medium"),
@@ -110,6 +114,13 @@ pub const G_RANGE: Range = Range {
     lo_open: false,
 };
 
+pub const SGGX_DIAG_RANGE: Range = DENSITY_RANGE;
+pub const SGGX_OFFDIAG_RANGE: Range = Range {
+    lo: -MAX_VALUE,
+    hi: MAX_VALUE,
+    lo_open: false,
+};
+
 /// One parameter a layer kind reads: its name, where it is, its range, whether it is RGB.
 #[derive(Clone, Copy)]
 pub struct Field {
@@ -148,8 +159,15 @@ const MEDIUM: [Field; 4] = [
     field!(albedo, UNIT_RANGE, true),
     field!(g, G_RANGE, false),
 ];
+const SGGX_MEDIUM: [Field; 5] = [
+    field!(thickness, DENSITY_RANGE, false),
+    field!(sigma_t, DENSITY_RANGE, true),
+    field!(albedo, UNIT_RANGE, true),
+    field!(sggx_diag, SGGX_DIAG_RANGE, true),
+    field!(sggx_offdiag, SGGX_OFFDIAG_RANGE, true),
+];
 
-/// The fields a layer kind reads.
+/// The fields a layer kind reads (a medium: with the Henyey-Greenstein phase function).
 pub fn fields_of(kind: LayeredLayerKind) -> &'static [Field] {
     match kind {
         LayeredLayerKind::Null => &[],
@@ -158,6 +176,20 @@ pub fn fields_of(kind: LayeredLayerKind) -> &'static [Field] {
         LayeredLayerKind::Diffuse => &DIFFUSE,
         LayeredLayerKind::Medium => &MEDIUM,
     }
+}
+
+/// The fields a layer reads: those of its kind, and for a medium those of its phase function
+/// (an unknown phase reads the Henyey-Greenstein ones; `check` refuses it first).
+pub fn fields_of_layer(layer: &LayeredLayer) -> &'static [Field] {
+    if is_sggx(layer) {
+        return &SGGX_MEDIUM;
+    }
+    LayeredLayerKind::from_u32(layer.kind).map_or(&[], fields_of)
+}
+
+/// Whether the layer is a medium with the SGGX phase function.
+pub fn is_sggx(layer: &LayeredLayer) -> bool {
+    layer.kind == LayeredLayerKind::Medium as u32 && layer.phase == LayeredPhase::Sggx as u32
 }
 
 /// Checks a descriptor; the first problem found is returned.
@@ -175,6 +207,37 @@ macro_rules! msg {
     ($($t:tt)*) => {
         if MSG { format!($($t)*) } else { String::new() }
     };
+}
+
+/// A constant SGGX matrix (both halves untextured; their ranges were checked) must be positive
+/// semi-definite and non-zero. Textured matrices are repaired when resolved.
+fn check_sggx<const MSG: bool>(layer: &LayeredLayer, li: i32) -> Result<(), Error> {
+    use crate::sggx::Invalid;
+    let (d, o) = (&layer.sggx_diag, &layer.sggx_offdiag);
+    if d.texture != LAYERED_NO_TEXTURE || o.texture != LAYERED_NO_TEXTURE {
+        return Ok(());
+    }
+    let s = [
+        d.value[0], d.value[1], d.value[2], o.value[0], o.value[1], o.value[2],
+    ];
+    match crate::sggx::check(&s) {
+        Ok(()) => Ok(()),
+        Err(Invalid::Zero) => Err(err(
+            LayeredStatus::InvalidValue,
+            li,
+            "sggx_diag",
+            msg!("the SGGX matrix S is zero (no direction has any projected area)"),
+        )),
+        Err(Invalid::NotPositive | Invalid::NotFinite) => Err(err(
+            LayeredStatus::InvalidValue,
+            li,
+            "sggx_offdiag",
+            msg!(
+                "the SGGX matrix S = [{}, {}, {}; off-diagonal {}, {}, {}] is not positive semi-definite (the off-diagonal entries are too large for the diagonal)",
+                s[0], s[1], s[2], s[3], s[4], s[5]
+            ),
+        )),
+    }
 }
 
 fn check<const MSG: bool>(m: &LayeredMaterial) -> Result<(), Error> {
@@ -242,12 +305,23 @@ fn check<const MSG: bool>(m: &LayeredMaterial) -> Result<(), Error> {
             ));
         };
         kinds[i] = kind;
+        if kind == LayeredLayerKind::Medium && LayeredPhase::from_u32(layer.phase).is_none() {
+            return Err(err(
+                S::InvalidValue,
+                li,
+                "phase",
+                msg!(
+                    "unknown phase function {} (0: Henyey-Greenstein, 1: SGGX)",
+                    layer.phase
+                ),
+            ));
+        }
         for &Field {
             name: field,
             get,
             range,
             rgb,
-        } in fields_of(kind)
+        } in fields_of_layer(layer)
         {
             let p = get(layer);
             if p.texture != LAYERED_NO_TEXTURE {
@@ -284,6 +358,9 @@ fn check<const MSG: bool>(m: &LayeredMaterial) -> Result<(), Error> {
                     ));
                 }
             }
+        }
+        if is_sggx(layer) {
+            check_sggx::<MSG>(layer, li)?;
         }
         if matches!(
             kind,

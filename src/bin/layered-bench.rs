@@ -294,6 +294,14 @@ fn describe(m: &LayeredMaterial) -> String {
                     l.alpha_u.value[0]
                 ),
                 3 => format!("diffuse {}", v3(l.albedo.value)),
+                _ if layered::validate::is_sggx(l) => format!(
+                    "SGGX medium d {} σt {} albedo {} S diag {} off {}",
+                    l.thickness.value[0],
+                    v3(l.sigma_t.value),
+                    v3(l.albedo.value),
+                    v3(l.sggx_diag.value),
+                    v3(l.sggx_offdiag.value)
+                ),
                 _ => format!(
                     "medium d {} σt {} albedo {} g {}",
                     l.thickness.value[0],

@@ -614,10 +614,28 @@ fn describe(m: &LayeredMaterial) -> String {
             }
             Note::Medium { layer, gap } => {
                 let l = &m.layers[layer];
+                let textured = l.sggx_diag.texture != 0 || l.sggx_offdiag.texture != 0;
+                let phase = if layered::validate::is_sggx(l) && textured {
+                    "SGGX microflakes, S textured".to_string()
+                } else if layered::validate::is_sggx(l) {
+                    let (d, o) = (l.sggx_diag.value, l.sggx_offdiag.value);
+                    let s = layered::sggx::Sggx::new(&[d[0], d[1], d[2], o[0], o[1], o[2]]);
+                    let e = s.entries();
+                    let ev = s.eigenvalues();
+                    format!(
+                        "SGGX microflakes, S normalised [{:.4}, {:.4}, {:.4}, {:.4}, {:.4}, {:.4}] (projected areas {:.3}, {:.3}, {:.3} along its axes)",
+                        e[0], e[1], e[2], e[3], e[4], e[5], ev.x.sqrt(), ev.y.sqrt(), ev.z.sqrt()
+                    )
+                } else {
+                    format!("g {}", l.g.value[0])
+                };
                 format!(
-                    "layer {layer}: medium in gap {gap}, thickness {}, sigma_t {:?}, albedo {:?}, g {}",
-                    l.thickness.value[0], l.sigma_t.value, l.albedo.value, l.g.value[0]
+                    "layer {layer}: medium in gap {gap}, thickness {}, sigma_t {:?}, albedo {:?}, {phase}",
+                    l.thickness.value[0], l.sigma_t.value, l.albedo.value
                 )
+            }
+            Note::IsotropicSggx { layer } => {
+                format!("layer {layer}: SGGX matrix a multiple of the identity: isotropic, evaluated as g = 0")
             }
             Note::Merged { layer } => {
                 format!("layer {layer}: null or index-matched interface, gaps around it merged")

@@ -60,6 +60,11 @@
 //!   becomes diffuse light: the first scattering (scaled albedo times collided energy) sends
 //!   half up and half into the slab, and diffuse light is reflected and transmitted by the
 //!   two-stream (Kubelka-Munk) solution for the scaled slab.
+//! - **SGGX (microflake) slabs**: direction-dependent extinction is not modelled through the
+//!   walk; each SGGX slab becomes a Henyey-Greenstein slab with the extinction along the
+//!   incident direction `wi` (in the stack frame, not refracted) and `g` the mean scattering
+//!   cosine of the SGGX phase function for light propagating along it (a deterministic 8x8
+//!   quadrature). Anisotropic lobe shapes (e.g. the sheen of fibres) are not reproduced.
 //! - **Smooth interfaces** (alpha 0) have zero variance; lobes are given at least roughness
 //!   `MIN_LOBE_ALPHA` (1e-3), i.e. they are very narrow, non-delta GGX lobes, so `sample` never
 //!   reports a delta lobe and eval, sample and pdf stay consistent.
@@ -411,17 +416,20 @@ impl Comp {
 
 type Comps = ArrayVec<Comp, { 2 * MAX + 1 }>;
 
-fn components(stack: &Stack, flipped: bool) -> Comps {
+/// The components met walking the stack (`flipped`: bottom to top). SGGX slabs become
+/// Henyey-Greenstein slabs with the extinction and the mean scattering cosine of light
+/// propagating along `dir` (the incident direction in the stack frame, not refracted).
+fn components(stack: &Stack, flipped: bool, dir: Vec3) -> Comps {
     let mut out = Comps::new();
     let push_gap = |out: &mut Comps, g: usize| {
         let slabs = stack.slabs_of(g);
         let mut add = |s: &crate::medium::Slab| {
-            let tau = s.sigma_t * s.thickness;
+            let tau = s.sigma_t_along(dir) * s.thickness;
             if tau != Rgb::ZERO {
                 out.push(Comp::Slab {
                     tau,
                     albedo: s.albedo,
-                    g: s.g,
+                    g: s.mean_cosine(dir),
                 });
             }
         };
@@ -933,11 +941,17 @@ struct Model {
 
 impl Model {
     fn new(stack: &Stack, wi: Vec3, flipped: bool) -> Model {
-        let comps = components(stack, flipped);
+        // The propagation direction in the stack frame (for SGGX slabs).
+        let dir = if flipped {
+            wi * Vec3::new(-1.0, -1.0, 1.0)
+        } else {
+            -wi
+        };
+        let comps = components(stack, flipped, dir);
         let mu = wi.z.clamp(1e-4, 1.0);
         let pass = adding(&comps, mu);
         let comps_rev = if pass.diffuse_t != Rgb::ZERO {
-            components(stack, !flipped)
+            components(stack, !flipped, dir)
         } else {
             Comps::new()
         };

@@ -22,7 +22,6 @@ use glam::Vec3;
 
 use crate::estimator::unidirectional::PathStats;
 use crate::interface::Interface;
-use crate::medium::{phase, sample_hg};
 use crate::rng::Sampler;
 use crate::stack::Stack;
 use crate::Rgb;
@@ -60,9 +59,11 @@ struct Vertex {
 
 type Path = ArrayVec<Vertex, MAX_VERTICES>;
 
-/// Transmittance and density of a straight segment in gap `g` from depth `za` to `zb` with
-/// direction cosine `cos`, ending in a medium collision (`collide`) or at a boundary.
-fn segment(stack: &Stack, g: usize, za: f32, zb: f32, cos: f32, collide: bool) -> (Rgb, f32) {
+/// Transmittance and density of a straight segment in gap `g` from depth `za` to `zb` along
+/// `dir` (either sense: extinction is symmetric), ending in a medium collision (`collide`) or
+/// at a boundary.
+fn segment(stack: &Stack, g: usize, za: f32, zb: f32, dir: Vec3, collide: bool) -> (Rgb, f32) {
+    let cos = dir.z.abs();
     let (lo, hi) = if za < zb { (za, zb) } else { (zb, za) };
     let mut tr = Rgb::ONE;
     let mut pdf = 1.0f32;
@@ -72,11 +73,11 @@ fn segment(stack: &Stack, g: usize, za: f32, zb: f32, cos: f32, collide: bool) -
         let len = ((hi.min(bottom) - lo.max(top)).max(0.0)) / cos;
         let ends_here = collide && zb >= top && zb <= bottom;
         if len > 0.0 || ends_here {
-            let t = s.transmittance(len);
+            let t = s.transmittance(len, dir);
             tr *= t;
             if s.scatters {
                 pdf *= if ends_here {
-                    (s.sigma_t * t).element_sum() / (3.0 * cos)
+                    (s.sigma_t_along(dir) * t).element_sum() / (3.0 * cos)
                 } else {
                     t.element_sum() / 3.0
                 };
@@ -124,7 +125,7 @@ fn fly(stack: &Stack, c: &mut Cursor, dir: Vec3, rng: &mut Sampler) -> Option<us
         }
         let u = rng.next2();
         let ch = ((u[0] * 3.0) as usize).min(2);
-        let sig = s.sigma_t[ch];
+        let sig = s.sigma_t_along(dir)[ch];
         let dist = if sig > 0.0 {
             -(1.0 - u[1]).ln() / sig
         } else {
@@ -159,9 +160,17 @@ fn vertex_terms(stack: &Stack, kind: Kind, gap: usize, a: Vec3, b: Vec3) -> (Rgb
             (it.eval(a, b), it.pdf(a, b), it.pdf(b, a))
         }
         Kind::Medium(s) => {
+            // The collision kernel sigma_s(a) phase(a, b) is symmetric; the phase function
+            // alone is not when the extinction depends on the direction.
             let slab = &stack.slabs_of(gap)[s];
-            let p = phase(a, b, slab.g);
-            (slab.sigma_t * slab.albedo * p, p, p)
+            let p = slab.phase(a, b);
+            let q = if slab.is_anisotropic() {
+                slab.phase(b, a)
+            } else {
+                p
+            };
+            let sigma_s = slab.sigma_t_along(a) * slab.albedo;
+            (sigma_s * p, p, q)
         }
     }
 }
@@ -202,8 +211,8 @@ fn trace(stack: &Stack, dir: Vec3, light: bool, rng: &mut Sampler, stats: &mut P
         stats.vertices += 1;
         let medium = matches!(kind, Kind::Medium(_));
         let cos = dir.z.abs();
-        let (tr, seg_fwd) = segment(stack, gap, prev_z, c.z, cos, medium);
-        let (_, seg_rev) = segment(stack, gap, c.z, prev_z, cos, prev_medium);
+        let (tr, seg_fwd) = segment(stack, gap, prev_z, c.z, dir, medium);
+        let (_, seg_rev) = segment(stack, gap, c.z, prev_z, dir, prev_medium);
         // Light receiver of this segment: this vertex (light) or the previous one (camera).
         let receiver_medium = if light { medium } else { prev_medium };
         let g = if receiver_medium { 1.0 / cos } else { 1.0 };
@@ -233,7 +242,7 @@ fn trace(stack: &Stack, dir: Vec3, light: bool, rng: &mut Sampler, stats: &mut P
         }
         let leave = match kind {
             Kind::Interface(j) => stack.interfaces[j].sample(-dir, rng.next3()).map(|s| s.dir),
-            Kind::Medium(s) => Some(sample_hg(dir, stack.slabs_of(gap)[s].g, rng.next2())),
+            Kind::Medium(s) => Some(stack.slabs_of(gap)[s].sample_phase(dir, rng.next2())),
         };
         let Some(leave) = leave else {
             path.push(v);
@@ -338,9 +347,9 @@ pub fn eval_path(
                 Kind::Interface(_) if d.z < 0.0 => stack.gaps[g].thickness,
                 Kind::Interface(_) => 0.0,
             };
-            let (tr, seg_l) = segment(stack, g, zx, zy, cos, y_medium);
+            let (tr, seg_l) = segment(stack, g, zx, zy, d, y_medium);
             let x_medium = x.is_some_and(|x| matches!(x.kind, Kind::Medium(_)));
-            let (_, seg_c) = segment(stack, g, zy, zx, cos, x_medium);
+            let (_, seg_c) = segment(stack, g, zy, zx, d, x_medium);
             // Light arrives at y from -d and leaves towards the camera's previous vertex.
             let (a, b) = (-d, -y.arrive);
             let (value, dir_l_next, dir_c_here) = vertex_terms(stack, y.kind, y.gap, a, b);

@@ -34,7 +34,7 @@ use arrayvec::ArrayVec;
 use glam::Vec3;
 
 use crate::interface::Interface;
-use crate::medium::{attenuation, phase, sample_hg, Flight};
+use crate::medium::Flight;
 use crate::rng::Sampler;
 use crate::stack::{Stack, MAX};
 use crate::Rgb;
@@ -108,7 +108,7 @@ impl Pos {
                 self.slab_top + s.thickness - self.z
             };
             let len = depth.max(0.0) / cos;
-            match s.fly(len, *beta, rng.next2()) {
+            match s.fly(len, *beta, dir, rng.next2()) {
                 Flight::Scatter { t, weight } => {
                     *beta *= weight;
                     let dz = (t * cos).min(depth);
@@ -507,16 +507,10 @@ pub fn eval_path(
                 rr_below = 1.0;
                 stats.vertices += 1;
                 let slab = &stack.slabs_of(pos.gap)[pos.slab as usize];
-                // Optical depth from the top of the gap down to the vertex, for both connections.
-                let tau_above = stack.optical_depth_to(pos.gap, pos.slab as usize, pos.z);
+                let (si, z) = (pos.slab as usize, pos.z);
                 if let Some(l) = chain.get(stack, exit, exit.k(pos.gap)) {
-                    let tau = if exit.top {
-                        tau_above
-                    } else {
-                        stack.gaps[pos.gap].tau - tau_above
-                    };
-                    let t = attenuation(tau / l.u.z.abs());
-                    f += beta * phase(-dir, l.u, slab.g) * t * l.a;
+                    let t = stack.transmittance_to_boundary(pos.gap, si, z, l.u);
+                    f += beta * slab.phase(-dir, l.u) * t * l.a;
                 }
                 // The three-way weights are a function of the path, so they apply whether or
                 // not this call's reflected link exists.
@@ -524,16 +518,15 @@ pub fn eval_path(
                 if let (true, Some(r)) = (in_gap1, refl) {
                     // Down to the interface below along the reflected link.
                     let d = -r.up;
-                    let p = phase(-dir, d, slab.g);
-                    let below = stack.gaps[1].tau - tau_above;
-                    let t = attenuation(below / d.z.abs());
+                    let p = slab.phase(-dir, d);
+                    let t = stack.transmittance_to_boundary(1, si, z, d);
                     let depth = scattering_depth(stack, 1, Some((pos.slab as usize, pos.z)));
                     f += beta * p * t * r.a * r.weight(p * crossing(depth, d));
                 }
-                let new_dir = sample_hg(dir, slab.g, rng.next2());
+                let new_dir = slab.sample_phase(dir, rng.next2());
                 prev = if in_gap1 && new_dir.z < 0.0 {
                     let depth = scattering_depth(stack, 1, Some((pos.slab as usize, pos.z)));
-                    Prev::DownFrom(phase(-dir, new_dir, slab.g) * crossing(depth, new_dir))
+                    Prev::DownFrom(slab.phase(-dir, new_dir) * crossing(depth, new_dir))
                 } else {
                     Prev::Other
                 };
@@ -639,7 +632,7 @@ pub fn sample_path(
                 stats.vertices += 1;
                 delta = false;
                 let slab = &stack.slabs_of(pos.gap)[pos.slab as usize];
-                dir = sample_hg(dir, slab.g, rng.next2());
+                dir = slab.sample_phase(dir, rng.next2());
             }
             Event::Boundary { up } => {
                 let Some((j, _)) = boundary_interface(stack, pos.gap, up) else {

@@ -90,14 +90,14 @@ pub enum Flight {
 
 impl Slab {
     /// Whether the extinction depends on the direction (an SGGX slab).
-    #[inline]
+    #[inline(always)]
     pub fn is_anisotropic(&self) -> bool {
         matches!(self.phase, Phase::Sggx(_))
     }
 
     /// `sigma_t(w) / sigma_t`: the projected area of the flakes along `w`, 1 for
     /// Henyey-Greenstein.
-    #[inline]
+    #[inline(always)]
     pub fn extinction_scale(&self, w: Vec3) -> f32 {
         match &self.phase {
             Phase::Hg(_) => 1.0,
@@ -106,7 +106,7 @@ impl Slab {
     }
 
     /// Extinction of light travelling along `dir` (either sense).
-    #[inline]
+    #[inline(always)]
     pub fn sigma_t_along(&self, dir: Vec3) -> Rgb {
         match &self.phase {
             Phase::Hg(_) => self.sigma_t,
@@ -116,7 +116,7 @@ impl Slab {
 
     /// Phase function for light arriving from `a` (pointing back to where it came from) and
     /// leaving along `b`, normalised over `b`.
-    #[inline]
+    #[inline(always)]
     pub fn phase(&self, a: Vec3, b: Vec3) -> f32 {
         match &self.phase {
             Phase::Hg(g) => phase(a, b, *g),
@@ -126,7 +126,7 @@ impl Slab {
 
     /// Samples the direction after a collision of light propagating along `dir`, exactly by
     /// the phase function (weight 1).
-    #[inline]
+    #[inline(always)]
     pub fn sample_phase(&self, dir: Vec3, u: [f32; 2]) -> Vec3 {
         match &self.phase {
             Phase::Hg(g) => sample_hg(dir, *g, u),
@@ -151,6 +151,7 @@ impl Slab {
 
     /// Samples a free flight over the distance `len` along `dir`, with channel probabilities
     /// proportional to `beta`.
+    #[inline]
     pub fn fly(&self, len: f32, beta: Rgb, dir: Vec3, u: [f32; 2]) -> Flight {
         if !self.scatters {
             return Flight::Pass {

@@ -72,12 +72,22 @@ impl Stack {
     /// Transmittance through all of gap `g` along `dir`.
     #[inline]
     pub fn gap_transmittance(&self, g: usize, dir: Vec3) -> Rgb {
-        let tau = self.optical_depth(g, dir);
+        let gap = &self.gaps[g];
+        if gap.anisotropic {
+            return self.anisotropic_gap_transmittance(g, dir);
+        }
+        let tau = gap.tau;
         if tau == Rgb::ZERO {
             Rgb::ONE
         } else {
             crate::medium::attenuation(tau / dir.z.abs())
         }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn anisotropic_gap_transmittance(&self, g: usize, dir: Vec3) -> Rgb {
+        crate::medium::attenuation(self.anisotropic_depth(g, dir) / dir.z.abs())
     }
 
     /// Optical depth (per unit depth travelled) of all of gap `g` for light along `dir`.
@@ -87,6 +97,13 @@ impl Stack {
         if !gap.anisotropic {
             return gap.tau;
         }
+        self.anisotropic_depth(g, dir)
+    }
+
+    // Out of line and cold: the isotropic fast path stays as small as it was before SGGX.
+    #[cold]
+    #[inline(never)]
+    fn anisotropic_depth(&self, g: usize, dir: Vec3) -> Rgb {
         self.slabs_of(g)
             .iter()
             .fold(Rgb::ZERO, |t, s| t + s.sigma_t_along(dir) * s.thickness)
@@ -94,7 +111,26 @@ impl Stack {
 
     /// Optical depth (per unit depth travelled) of gap `g` between its top and depth `z`
     /// (inside slab `slab`) for light along `dir`.
+    #[inline]
     pub fn optical_depth_to(&self, g: usize, slab: usize, z: f32, dir: Vec3) -> Rgb {
+        if self.gaps[g].anisotropic {
+            return self.anisotropic_depth_to(g, slab, z, dir);
+        }
+        let mut tau = Rgb::ZERO;
+        let mut top = 0.0;
+        for (i, s) in self.slabs_of(g).iter().enumerate() {
+            if i == slab {
+                return tau + s.sigma_t * (z - top);
+            }
+            tau += s.sigma_t * s.thickness;
+            top += s.thickness;
+        }
+        tau
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn anisotropic_depth_to(&self, g: usize, slab: usize, z: f32, dir: Vec3) -> Rgb {
         let mut tau = Rgb::ZERO;
         let mut top = 0.0;
         for (i, s) in self.slabs_of(g).iter().enumerate() {
@@ -108,18 +144,52 @@ impl Stack {
         tau
     }
 
-    /// Transmittance from depth `z` (inside slab `slab`) of gap `g` to the boundary of the gap
-    /// that `dir` points to (up for `dir.z > 0`).
+    /// A point at depth `z` inside slab `slab` of gap `g`, for transmittance queries along
+    /// several directions (`transmittance_from`): without SGGX slabs the optical depth above
+    /// it is computed once here.
     #[inline]
-    pub fn transmittance_to_boundary(&self, g: usize, slab: usize, z: f32, dir: Vec3) -> Rgb {
-        let above = self.optical_depth_to(g, slab, z, dir);
+    pub fn depth_at(&self, g: usize, slab: usize, z: f32) -> DepthAt {
+        let above = if self.gaps[g].anisotropic {
+            Rgb::ZERO
+        } else {
+            self.optical_depth_to(g, slab, z, Vec3::Z)
+        };
+        DepthAt { g, slab, z, above }
+    }
+
+    /// Transmittance from the point `at` to the boundary of its gap that `dir` points to (up
+    /// for `dir.z > 0`).
+    #[inline]
+    pub fn transmittance_from(&self, at: &DepthAt, dir: Vec3) -> Rgb {
+        let above = if self.gaps[at.g].anisotropic {
+            self.optical_depth_to(at.g, at.slab, at.z, dir)
+        } else {
+            at.above
+        };
         let tau = if dir.z > 0.0 {
             above
         } else {
-            self.optical_depth(g, dir) - above
+            self.optical_depth(at.g, dir) - above
         };
         crate::medium::attenuation(tau / dir.z.abs())
     }
+
+    /// Transmittance from depth `z` (inside slab `slab`) of gap `g` to the boundary of the gap
+    /// that `dir` points to.
+    #[inline]
+    pub fn transmittance_to_boundary(&self, g: usize, slab: usize, z: f32, dir: Vec3) -> Rgb {
+        self.transmittance_from(&self.depth_at(g, slab, z), dir)
+    }
+}
+
+/// A point inside a gap (see `Stack::depth_at`).
+#[derive(Clone, Copy, Debug)]
+pub struct DepthAt {
+    pub g: usize,
+    pub slab: usize,
+    pub z: f32,
+    /// Optical depth above the point (gaps without SGGX slabs only).
+    above: Rgb,
 }
 
 /// Context for texture lookups at one shading point.

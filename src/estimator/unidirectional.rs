@@ -507,9 +507,10 @@ pub fn eval_path(
                 rr_below = 1.0;
                 stats.vertices += 1;
                 let slab = &stack.slabs_of(pos.gap)[pos.slab as usize];
-                let (si, z) = (pos.slab as usize, pos.z);
+                // The vertex, for the transmittances of both connections.
+                let at = stack.depth_at(pos.gap, pos.slab as usize, pos.z);
                 if let Some(l) = chain.get(stack, exit, exit.k(pos.gap)) {
-                    let t = stack.transmittance_to_boundary(pos.gap, si, z, l.u);
+                    let t = stack.transmittance_from(&at, l.u);
                     f += beta * slab.phase(-dir, l.u) * t * l.a;
                 }
                 // The three-way weights are a function of the path, so they apply whether or
@@ -519,7 +520,7 @@ pub fn eval_path(
                     // Down to the interface below along the reflected link.
                     let d = -r.up;
                     let p = slab.phase(-dir, d);
-                    let t = stack.transmittance_to_boundary(1, si, z, d);
+                    let t = stack.transmittance_from(&at, d);
                     let depth = scattering_depth(stack, 1, Some((pos.slab as usize, pos.z)));
                     f += beta * p * t * r.a * r.weight(p * crossing(depth, d));
                 }

@@ -1,0 +1,365 @@
+//! SGGX microflake media (issue 13): the isotropic case against Henyey-Greenstein g = 0,
+//! energy conservation, reciprocity, sample against eval, the estimators against each other,
+//! and closed forms for non-scattering anisotropic slabs. Tolerances are multiples of the
+//! estimated standard error.
+
+#![allow(clippy::needless_range_loop)]
+
+mod common;
+
+use common::*;
+use layered::api;
+use layered::estimator;
+use layered::rng::Sampler;
+use layered::sggx;
+use layered::stack::{self, Reduce};
+use layered::*;
+use std::f64::consts::PI;
+
+/// Fibres along a tilted direction (every entry of S non-zero), roughness 0.3.
+fn tilted_fibres() -> [f32; 6] {
+    sggx::fibre(glam::Vec3::new(0.8, 0.35, 0.5), 0.3)
+}
+
+/// eval through a stack resolved with `reduce` (to keep an isotropic SGGX medium SGGX).
+fn eval_reduced(
+    m: &LayeredMaterial,
+    reduce: Reduce,
+    wi: [f32; 3],
+    wo: [f32; 3],
+    n: u32,
+    seed: u64,
+) -> (V3, V3) {
+    let s = stack::resolve_with(m, &point(), reduce, &mut |_| {}).unwrap();
+    let mut rng = Sampler::new(seed);
+    let (wi, wo) = (api::direction(wi).unwrap(), api::direction(wo).unwrap());
+    let (f, e, _, caps) = estimator::eval(&s, wi, wo, n, &mut rng);
+    assert_eq!(caps, 0);
+    (
+        f.to_array().map(|x| x as f64),
+        e.to_array().map(|x| x as f64),
+    )
+}
+
+fn with(mut m: LayeredMaterial, e: LayeredEstimator) -> LayeredMaterial {
+    m.estimator = e as u32;
+    m
+}
+
+fn combined(a: V3, b: V3) -> V3 {
+    std::array::from_fn(|c| (a[c] * a[c] + b[c] * b[c]).sqrt())
+}
+
+#[test]
+fn identity_matrix_is_the_isotropic_medium() {
+    let stack_with = |medium: LayeredLayer| {
+        material(&[
+            LayeredLayer::dielectric(1.5, 0.2),
+            medium,
+            LayeredLayer::diffuse([0.6, 0.4, 0.8]),
+        ])
+    };
+    let hg = stack_with(LayeredLayer::medium(
+        1.0,
+        [1.0, 2.0, 0.5],
+        [0.9, 0.7, 0.8],
+        0.0,
+    ));
+    for k in [1.0, 4.0] {
+        let s = stack_with(LayeredLayer::sggx_medium(
+            1.0,
+            [1.0, 2.0, 0.5],
+            [0.9, 0.7, 0.8],
+            [k, k, k, 0.0, 0.0, 0.0],
+        ));
+        // The exact reduction: the same numbers as g = 0, bit for bit.
+        let (wi, wo) = (dir(30.0, 10.0), dir(55.0, 200.0));
+        let a = api::eval(&s, &point(), wi, wo, 7, 500).unwrap();
+        let b = api::eval(&hg, &point(), wi, wo, 7, 500).unwrap();
+        assert_eq!(a, b);
+        // Kept as SGGX (no reductions), an independent estimate agrees within 3 sigma.
+        for (i, (wi, wo)) in [(wi, wo), (dir(70.0, 0.0), dir(20.0, 90.0))]
+            .into_iter()
+            .enumerate()
+        {
+            let (fs, es) = eval_reduced(&s, Reduce::Nothing, wi, wo, 150_000, 1 + i as u64);
+            let (fh, eh) = eval_reduced(&hg, Reduce::Nothing, wi, wo, 150_000, 11 + i as u64);
+            assert_close(
+                &format!("S = {k} I vs g = 0, pair {i}"),
+                fs,
+                fh,
+                combined(es, eh),
+                3.0,
+                1e-6,
+            );
+        }
+    }
+}
+
+/// R + T of a stack from the integral of eval over both hemispheres (directions uniform in
+/// solid angle, jittered on a 512-column grid: 2 pi f |cos| per sample, bounded where f grows
+/// as 1 / |cos| near the horizon), with its standard error (that of independent samples, an
+/// overestimate).
+fn eval_albedo(m: &LayeredMaterial, wi: [f32; 3], n: u64, seed: u64) -> (V3, V3) {
+    let mut rng = Sampler::new(seed);
+    let (mut r, mut t) = (Acc::default(), Acc::default());
+    let (cols, rows) = (512, n / 512);
+    for k in 0..rows * cols {
+        let j = rng.next2();
+        let u = [
+            ((k / cols) as f32 + j[0]) / rows as f32,
+            ((k % cols) as f32 + j[1]) / cols as f32,
+        ];
+        let (ct, phi) = (u[0] as f64, 2.0 * PI * u[1] as f64);
+        let st = (1.0 - ct * ct).max(0.0).sqrt();
+        let up = [(st * phi.cos()) as f32, (st * phi.sin()) as f32, ct as f32];
+        let down = [up[0], up[1], -up[2]];
+        let s = seed.wrapping_mul(7_777_777).wrapping_add(2 * k);
+        let (fr, _) = api::eval(m, &point(), wi, up, s, 1).unwrap();
+        let (ft, _) = api::eval(m, &point(), wi, down, s + 1, 1).unwrap();
+        r.add_scaled(fr, 2.0 * PI * ct);
+        t.add_scaled(ft, 2.0 * PI * ct);
+    }
+    let total = std::array::from_fn(|c| r.mean()[c] + t.mean()[c]);
+    (total, combined(r.se(), t.se()))
+}
+
+#[test]
+fn white_anisotropic_slab_between_index_matched_interfaces_conserves_energy() {
+    // R + T = 1 (within 0.5%) for an albedo-1 fibre slab with chromatic extinction: the
+    // scattered part from the next-event estimates of eval (the sample weights would be 1 by
+    // construction), plus the unscattered delta transmission in closed form.
+    let sigma_t = [1.0, 1.5, 2.0];
+    let m = material(&[
+        LayeredLayer::dielectric(1.0, 0.3),
+        LayeredLayer::sggx_medium(1.0, sigma_t, [1.0; 3], tilted_fibres()),
+        LayeredLayer::dielectric(1.0, 0.3),
+    ]);
+    let seed = std::env::var("LAYERED_TEST_SEED").map_or(3, |s| s.parse().unwrap());
+    for (i, wi) in [dir(15.0, 0.0), dir(65.0, 120.0)].into_iter().enumerate() {
+        let (scattered, se) = eval_albedo(&m, wi, 600_000, seed + i as u64);
+        let direct = closed_transmittance(tilted_fibres(), sigma_t, 1.0, wi);
+        let total: V3 = std::array::from_fn(|c| scattered[c] + direct[c]);
+        assert!(scattered[0] > 0.4, "{scattered:?}");
+        for c in 0..3 {
+            // Sized to see a 1% bias at 5 sigma (chromatic free flights have a heavy tail in
+            // the densest channel, as with Henyey-Greenstein media: keep the spread moderate).
+            assert!(se[c] < 2e-3, "standard error {} too large", se[c]);
+            assert!(
+                (total[c] - 1.0).abs() < 0.005,
+                "R + T at {wi:?}, channel {c}: {} (se {})",
+                total[c],
+                se[c]
+            );
+        }
+    }
+}
+
+/// A coat over a rotated fibre medium over a base: every part anisotropic.
+fn brushed(base: LayeredLayer) -> LayeredMaterial {
+    material(&[
+        LayeredLayer::dielectric(1.5, 0.25),
+        LayeredLayer::sggx_medium(0.6, [1.5, 2.5, 4.0], [0.9, 0.8, 0.7], tilted_fibres()),
+        base,
+    ])
+}
+
+fn flake_sheen() -> LayeredMaterial {
+    material(&[
+        LayeredLayer::dielectric(1.4, 0.3),
+        LayeredLayer::sggx_medium(
+            1.0,
+            [3.0; 3],
+            [0.95, 0.9, 0.8],
+            sggx::flakes(glam::Vec3::new(0.3, -0.2, 0.93), 0.2),
+        ),
+        LayeredLayer::diffuse([0.3, 0.5, 0.7]),
+    ])
+}
+
+#[test]
+fn anisotropic_reflection_is_reciprocal() {
+    let pairs = [
+        (dir(20.0, 0.0), dir(60.0, 140.0)),
+        (dir(70.0, 30.0), dir(35.0, 250.0)),
+    ];
+    let conductor = LayeredLayer::conductor([0.2, 0.92, 1.1], [3.91, 2.45, 2.14], 0.2);
+    for (name, m) in [
+        ("fibres over conductor", brushed(conductor)),
+        ("flakes over diffuse", flake_sheen()),
+    ] {
+        for (k, (a, b)) in pairs.iter().enumerate() {
+            let (f1, e1) = eval_mean(&m, *a, *b, 150_000, 100 + k as u64);
+            let (f2, e2) = eval_mean(&m, *b, *a, 150_000, 200 + k as u64);
+            assert_close(
+                &format!("{name} pair {k}"),
+                f1,
+                f2,
+                combined(e1, e2),
+                4.0,
+                1e-6,
+            );
+        }
+    }
+}
+
+#[test]
+fn anisotropic_transmission_obeys_its_reciprocity_rule() {
+    // Exterior 1 above, 1.5 below: f(a -> b) / 1.5^2 = f(b -> a).
+    let m = material(&[
+        LayeredLayer::dielectric(1.3, 0.2),
+        LayeredLayer::sggx_medium(0.7, [1.0, 2.0, 3.0], [0.9; 3], tilted_fibres()),
+        LayeredLayer::dielectric(1.5, 0.25),
+    ]);
+    let a = dir(30.0, 10.0);
+    let b = [0.2, -0.3, -0.85];
+    let (f1, e1) = eval_mean(&m, a, b, 150_000, 30);
+    let (f2, e2) = eval_mean(&m, b, a, 150_000, 31);
+    let s1 = f1.map(|x| x / 2.25);
+    assert!(f1[0] > 0.0 && f2[0] > 0.0);
+    assert_close(
+        "BTDF reciprocity",
+        s1,
+        f2,
+        combined(e1.map(|x| x / 2.25), e2),
+        4.0,
+        1e-6,
+    );
+}
+
+#[test]
+fn sample_matches_eval_anisotropic() {
+    let conductor = LayeredLayer::conductor([0.2, 0.92, 1.1], [3.91, 2.45, 2.14], 0.2);
+    sample_matches_eval(
+        "fibres over conductor",
+        &brushed(conductor),
+        dir(40.0, 30.0),
+    );
+    sample_matches_eval("flake sheen", &flake_sheen(), dir(60.0, 200.0));
+}
+
+#[test]
+fn bidirectional_agrees_with_unidirectional_on_anisotropic_stacks() {
+    let conductor = LayeredLayer::conductor([0.2, 0.92, 1.1], [3.91, 2.45, 2.14], 0.2);
+    // Velvet-like: fibres along the normal, exposed (a null top), over a diffuse base.
+    let velvet = material(&[
+        LayeredLayer::null(),
+        LayeredLayer::sggx_medium(
+            0.8,
+            [2.0, 3.0, 4.0],
+            [0.8, 0.6, 0.9],
+            sggx::fibre(glam::Vec3::Z, 0.2),
+        ),
+        LayeredLayer::diffuse([0.4, 0.3, 0.5]),
+    ]);
+    let cases = [
+        (
+            "fibres over conductor",
+            brushed(conductor),
+            dir(35.0, 0.0),
+            dir(50.0, 160.0),
+        ),
+        (
+            "flake sheen",
+            flake_sheen(),
+            dir(60.0, 20.0),
+            dir(30.0, 250.0),
+        ),
+        ("velvet", velvet, dir(75.0, 0.0), dir(70.0, 180.0)),
+    ];
+    for (i, (name, m, wi, wo)) in cases.into_iter().enumerate() {
+        let (fu, eu) = eval_mean(&m, wi, wo, 100_000, 300 + i as u64);
+        let bi = with(m, LayeredEstimator::Bidirectional);
+        let (fb, eb) = eval_mean(&bi, wi, wo, 60_000, 400 + i as u64);
+        assert!(fu[0] > 1e-3, "{name}: f {fu:?}");
+        assert_close(name, fu, fb, combined(eu, eb), 4.0, 1e-6);
+    }
+}
+
+/// exp(-sigma_t sqrt(w^T S w) d / |cos w|) for the normalised S of `s`.
+fn closed_transmittance(s: [f32; 6], sigma_t: [f32; 3], d: f32, w: [f32; 3]) -> [f64; 3] {
+    let g = sggx::Sggx::new(&s);
+    let w = glam::Vec3::from_array(w);
+    let area = g.sigma(w) as f64;
+    sigma_t.map(|st| (-(st as f64) * area * d as f64 / (w.z as f64).abs()).exp())
+}
+
+const ANGLES: [(f64, f64); 5] = [
+    (0.0, 0.0),
+    (40.0, 0.0),
+    (40.0, 90.0),
+    (70.0, 30.0),
+    (80.0, 200.0),
+];
+
+#[test]
+fn thin_absorbing_anisotropic_slab_transmits_in_closed_form() {
+    // Between index-matched interfaces the slab is a delta transmission of weight
+    // exp(-sigma_t sigma(w) d / |cos|), at every angle and azimuth, per channel.
+    let s = tilted_fibres();
+    let (sigma_t, d) = ([0.3, 0.6, 1.2], 0.25);
+    let m = material(&[
+        LayeredLayer::dielectric(1.0, 0.1),
+        LayeredLayer::sggx_medium(d, sigma_t, [0.0; 3], s),
+        LayeredLayer::dielectric(1.0, 0.1),
+    ]);
+    let mut seen = Vec::new();
+    for (theta, phi) in ANGLES {
+        let wi = dir(theta, phi);
+        let r = api::sample(&m, &point(), wi, 1).unwrap();
+        assert_eq!(
+            r.flags,
+            LAYERED_SAMPLE_TRANSMISSION | LAYERED_SAMPLE_DELTA,
+            "{theta}, {phi}"
+        );
+        for c in 0..3 {
+            assert!((r.wo[c] + wi[c]).abs() < 1e-6);
+        }
+        let want = closed_transmittance(s, sigma_t, d, wi);
+        for c in 0..3 {
+            let got = r.weight[c] as f64;
+            assert!(
+                (got - want[c]).abs() < 2e-5 * want[c] + 1e-7,
+                "({theta}, {phi}) channel {c}: {got} vs {}",
+                want[c]
+            );
+        }
+        seen.push(want[0]);
+    }
+    // The extinction really depends on the direction: same polar angle, other azimuth.
+    assert!((seen[1] - seen[2]).abs() > 0.01, "{seen:?}");
+}
+
+#[test]
+fn absorbing_anisotropic_slab_over_a_diffuse_base_in_closed_form() {
+    // f = albedo / pi * T(wi) T(wo): one bounce, exact in every path of both estimators.
+    let s = sggx::flakes(glam::Vec3::new(0.5, 0.0, 0.87), 0.15);
+    let (sigma_t, d, rho) = ([0.8, 0.4, 1.6], 0.3, [0.9, 0.5, 0.7]);
+    let m = material(&[
+        LayeredLayer::sggx_medium(d, sigma_t, [0.0; 3], s),
+        LayeredLayer::diffuse(rho),
+    ]);
+    for e in [
+        LayeredEstimator::Unidirectional,
+        LayeredEstimator::Bidirectional,
+    ] {
+        let m = with(m, e);
+        for (k, (theta, phi)) in ANGLES.into_iter().enumerate() {
+            let wi = dir(theta, phi);
+            let wo = dir(ANGLES[(k + 2) % 5].0, ANGLES[(k + 2) % 5].1 + 15.0);
+            let (f, _) = api::eval(&m, &point(), wi, wo, 3, 16).unwrap();
+            let (ti, to) = (
+                closed_transmittance(s, sigma_t, d, wi),
+                closed_transmittance(s, sigma_t, d, wo),
+            );
+            for c in 0..3 {
+                let want = rho[c] as f64 / PI * ti[c] * to[c];
+                let got = f[c] as f64;
+                assert!(
+                    (got - want).abs() < 1e-4 * want,
+                    "{e:?} ({theta}, {phi}) channel {c}: {got} vs {want}"
+                );
+            }
+        }
+    }
+}

@@ -102,7 +102,8 @@ enum LayeredLayerKind
   LAYERED_LAYER_KIND_CONDUCTOR = 2,
   // Lambertian diffuse reflector (opaque base) with RGB `albedo`.
   LAYERED_LAYER_KIND_DIFFUSE = 3,
-  // Homogeneous participating medium: `thickness`, `sigma_t`, single-scattering `albedo`, `g`.
+  // Homogeneous participating medium: `thickness`, `sigma_t`, single-scattering `albedo`, and
+  // its `phase` function (Henyey-Greenstein `g`, or SGGX `sggx_diag`/`sggx_offdiag`).
   LAYERED_LAYER_KIND_MEDIUM = 4,
 };
 #ifndef __cplusplus
@@ -134,6 +135,28 @@ enum LayeredEstimator
 typedef enum LayeredEstimator LayeredEstimator;
 #else
 typedef uint32_t LayeredEstimator;
+#endif // __STDC_VERSION__ >= 202311L
+#endif // __cplusplus
+
+// Phase function of a medium (`LayeredLayer::phase`).
+enum LayeredPhase
+#if defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+  : uint32_t
+#endif // defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+ {
+  // Henyey-Greenstein with asymmetry `g`; the same extinction `sigma_t` in every direction.
+  // The default.
+  LAYERED_PHASE_HENYEY_GREENSTEIN = 0,
+  // SGGX specular microflakes (Heitz et al. 2015) with the matrix S of `sggx_diag` and
+  // `sggx_offdiag`: extinction `sigma_t * sqrt(w^T S w)` along `w` (S normalised so its
+  // largest eigenvalue is 1), for fibres, brushed lacquers, sheen and velvet. `g` is ignored.
+  LAYERED_PHASE_SGGX = 1,
+};
+#ifndef __cplusplus
+#if __STDC_VERSION__ >= 202311L
+typedef enum LayeredPhase LayeredPhase;
+#else
+typedef uint32_t LayeredPhase;
 #endif // __STDC_VERSION__ >= 202311L
 #endif // __cplusplus
 
@@ -192,6 +215,19 @@ typedef struct LayeredLayer {
   struct LayeredParam sigma_t;
   // Medium: Henyey-Greenstein asymmetry in [-0.999, 0.999].
   struct LayeredParam g;
+  // Medium: the phase function, a `LayeredPhase` (default `LAYERED_PHASE_HENYEY_GREENSTEIN`).
+  uint32_t phase;
+  // Medium with `LAYERED_PHASE_SGGX`: the SGGX matrix S in the local frame (z = normal,
+  // x = tangent), its diagonal (Sxx, Syy, Szz) in [0, 1e6] (default 1, 1, 1) ...
+  struct LayeredParam sggx_diag;
+  // ... and its off-diagonal entries (Sxy, Sxz, Syz) in [-1e6, 1e6] (default 0). S must be
+  // positive semi-definite and non-zero; only its shape matters: it is divided by its
+  // largest eigenvalue (so `sigma_t` is the extinction along the direction of largest
+  // projected area, and any multiple of the identity is an isotropic medium), and
+  // eigenvalues below 1e-4 of the largest are raised to that. Textured entries are clamped
+  // into their ranges, then S's eigenvalues into [1e-4, 1] of the largest (a zero S is
+  // isotropic).
+  struct LayeredParam sggx_offdiag;
 } LayeredLayer;
 
 // The layered material. Fill with `layered_material_init()`, then set `num_layers` and

@@ -30,7 +30,22 @@
 //! | `{"interface": "conductor", ...}` | `eta` (RGB), `k` (RGB), `alpha` | `normal_map` |
 //! | `{"interface": "diffuse", ...}` | `albedo` (RGB) | `normal_map` |
 //! | `{"interface": "null"}` | | |
-//! | `{"medium": {...}}` | `thickness` (scalar), `sigma_t` (RGB), `albedo` (RGB) | `g` (scalar, default 0) |
+//! | `{"medium": {...}}` | `thickness` (scalar), `sigma_t` (RGB), `albedo` (RGB) | `g` (scalar, default 0) or `sggx` |
+//!
+//! A medium's phase function is Henyey-Greenstein with `g`, or, with `"sggx"`, SGGX specular
+//! microflakes (`LAYERED_PHASE_SGGX`, extinction `sigma_t sqrt(w^T S w)` along `w`, S divided
+//! by its largest eigenvalue) with S in the local frame (z = normal, x = tangent), given as
+//! one of:
+//!
+//! | `"sggx"` | S |
+//! |---|---|
+//! | `{"S": [Sxx, Syy, Szz, Sxy, Sxz, Syz]}` | as given |
+//! | `{"diag": RGB, "offdiag": RGB}` | (Sxx, Syy, Szz), (Sxy, Sxz, Syz); each may be `{"texture": N}` |
+//! | `{"fibre": [x, y, z], "roughness": r}` | fibres along the direction: `r^2 t t^T + (I - t t^T)` |
+//! | `{"flakes": [x, y, z], "roughness": r}` | flakes around the normal: `n n^T + r^2 (I - n n^T)` |
+//!
+//! with `r` in (0, 1] (1 is isotropic; below 0.01 acts as 0.01) and the direction any non-zero
+//! vector.
 //!
 //! Material keys: `layers` (required), `exterior_ior` (default 1.0), `estimator` (default
 //! `"unidirectional"`, the only one so far). A scalar is a number; an RGB value is a number
@@ -68,7 +83,10 @@ const INTERFACES: &[(&str, LayeredLayerKind)] = &[
 
 const MATERIAL_KEYS: &[&str] = &["exterior_ior", "estimator", "two_sided", "layers"];
 const LIBRARY_KEYS: &[&str] = &["textures", "materials"];
-const MEDIUM_KEYS: &[&str] = &["thickness", "sigma_t", "albedo", "g"];
+const MEDIUM_KEYS: &[&str] = &["thickness", "sigma_t", "albedo", "g", "sggx"];
+/// Keys of a medium's `"sggx"` object; one of its forms: `S`, `diag` + `offdiag`, `fibre` +
+/// `roughness`, `flakes` + `roughness`.
+const SGGX_KEYS: &[&str] = &["S", "diag", "offdiag", "fibre", "flakes", "roughness"];
 
 /// Keys of an interface layer object of the given kind (besides `"interface"`).
 fn interface_keys(kind: LayeredLayerKind) -> &'static [&'static str] {
@@ -215,6 +233,12 @@ fn known_key(key: &str) -> Option<&'static str> {
         "alpha",
         "normal_map",
         "texture",
+        "S",
+        "diag",
+        "offdiag",
+        "fibre",
+        "flakes",
+        "roughness",
     ];
     [MATERIAL_KEYS, LIBRARY_KEYS, MEDIUM_KEYS, OTHERS]
         .iter()
@@ -277,6 +301,7 @@ fn in_file_words(e: &mut Error, layers: &[Value]) {
         }
         Some("alpha_u" | "alpha_v") => Some("alpha"),
         Some("flags") => Some("two_sided"),
+        Some("sggx_diag" | "sggx_offdiag" | "phase") => Some("sggx"),
         Some("kind") => match layer {
             Some(Value::Object(o)) if o.contains_key("medium") => Some("medium"),
             _ => Some("interface"),
@@ -535,6 +560,21 @@ impl Loader<'_> {
             }
         };
         if let Some(Value::Object(med)) = obj.get("medium") {
+            if let (true, Some(Value::Object(sggx))) = (field.starts_with("sggx_"), med.get("sggx"))
+            {
+                path.push(Seg::Key("medium".into()));
+                path.push(Seg::Key("sggx".into()));
+                let key = if field == "sggx_diag" {
+                    "diag"
+                } else {
+                    "offdiag"
+                };
+                if sggx.contains_key(key) {
+                    path.push(Seg::Key(key.into()));
+                    channel(sggx.get(key), &mut path);
+                }
+                return path;
+            }
             if MEDIUM_KEYS.contains(&field) {
                 path.push(Seg::Key("medium".into()));
                 path.push(Seg::Key(field.into()));
@@ -631,7 +671,142 @@ impl Loader<'_> {
             )?,
             None => LayeredParam::constant(0.0),
         };
+        if let Some(x) = obj.get("sggx") {
+            let spath = join(path, &[Seg::Key("sggx".into())]);
+            if obj.contains_key("g") {
+                return Err(self.err(
+                    LayeredStatus::JsonSchema,
+                    li,
+                    Some("sggx"),
+                    &spath,
+                    true,
+                    "a medium has either \"g\" (Henyey-Greenstein) or \"sggx\" (microflakes), not both"
+                        .into(),
+                ));
+            }
+            layer.phase = LayeredPhase::Sggx as u32;
+            (layer.sggx_diag, layer.sggx_offdiag) = self.sggx(x, li, &spath)?;
+        }
         Ok(layer)
+    }
+
+    /// The SGGX matrix of a medium's `"sggx"` object, as (diagonal, off-diagonal).
+    fn sggx(
+        &self,
+        v: &Value,
+        li: i32,
+        path: &[Seg],
+    ) -> Result<(LayeredParam, LayeredParam), Error> {
+        use LayeredStatus as S;
+        let forms = "{\"S\": [Sxx, Syy, Szz, Sxy, Sxz, Syz]}, {\"diag\": ..., \"offdiag\": ...}, {\"fibre\": [x, y, z], \"roughness\": r} or {\"flakes\": [x, y, z], \"roughness\": r}";
+        let bad =
+            |at: &[Seg], msg: String| self.err(S::JsonSchema, li, Some("sggx"), at, false, msg);
+        let Value::Object(obj) = v else {
+            return Err(bad(
+                path,
+                format!("\"sggx\" must be one of {forms}, found {}", type_name(v)),
+            ));
+        };
+        self.check_keys(obj, SGGX_KEYS, li, path, "\"sggx\"")?;
+        let has = |k: &str| obj.contains_key(k);
+        let n_forms = [
+            has("S"),
+            has("diag") || has("offdiag"),
+            has("fibre"),
+            has("flakes"),
+        ]
+        .iter()
+        .filter(|b| **b)
+        .count();
+        if n_forms != 1 {
+            return Err(bad(
+                path,
+                format!("\"sggx\" must be exactly one of {forms}"),
+            ));
+        }
+        let numbers = |key: &str, n: usize| -> Result<Vec<f32>, Error> {
+            let at = join(path, &[Seg::Key(key.into())]);
+            match obj.get(key) {
+                Some(Value::Array(a)) if a.len() == n => a
+                    .iter()
+                    .enumerate()
+                    .map(|(i, x)| self.number(x, li, "sggx", &join(&at, &[Seg::Index(i)])))
+                    .collect(),
+                Some(x) => Err(bad(
+                    &at,
+                    format!(
+                        "\"{key}\" must be an array of {n} numbers, found {}",
+                        match x {
+                            Value::Array(a) => format!("an array of {}", a.len()),
+                            _ => type_name(x).to_string(),
+                        }
+                    ),
+                )),
+                None => Err(bad(
+                    path,
+                    format!("missing required key \"{key}\" in \"sggx\""),
+                )),
+            }
+        };
+        if has("roughness") && !(has("fibre") || has("flakes")) {
+            return Err(bad(
+                &join(path, &[Seg::Key("roughness".into())]),
+                "\"roughness\" belongs to the \"fibre\" and \"flakes\" forms".into(),
+            ));
+        }
+        let entries = if has("S") {
+            let s = numbers("S", 6)?;
+            [s[0], s[1], s[2], s[3], s[4], s[5]]
+        } else if has("diag") || has("offdiag") {
+            let d = self.required(obj, "diag", Shape::Rgb, li, path, "\"sggx\"")?;
+            let o = self.required(obj, "offdiag", Shape::Rgb, li, path, "\"sggx\"")?;
+            return Ok((d, o));
+        } else {
+            let key = if has("fibre") { "fibre" } else { "flakes" };
+            let d = numbers(key, 3)?;
+            let d = glam::Vec3::new(d[0], d[1], d[2]);
+            let dpath = join(path, &[Seg::Key(key.into())]);
+            let len = d.length();
+            if !(len > 0.0) || !len.is_finite() {
+                return Err(self.err(
+                    S::InvalidValue,
+                    li,
+                    Some("sggx"),
+                    &dpath,
+                    false,
+                    format!("the \"{key}\" direction must be a non-zero vector, found {d}"),
+                ));
+            }
+            let rpath = join(path, &[Seg::Key("roughness".into())]);
+            let r = match obj.get("roughness") {
+                Some(x) => self.number(x, li, "sggx", &rpath)?,
+                None => {
+                    return Err(bad(
+                        path,
+                        format!("missing required key \"roughness\" in \"sggx\" (with \"{key}\")"),
+                    ))
+                }
+            };
+            if !(r > 0.0 && r <= 1.0) {
+                return Err(self.err(
+                    S::InvalidValue,
+                    li,
+                    Some("sggx"),
+                    &rpath,
+                    false,
+                    format!("\"roughness\" {r} is not in (0, 1]"),
+                ));
+            }
+            if key == "fibre" {
+                crate::sggx::fibre(d / len, r)
+            } else {
+                crate::sggx::flakes(d / len, r)
+            }
+        };
+        Ok((
+            LayeredParam::rgb([entries[0], entries[1], entries[2]]),
+            LayeredParam::rgb([entries[3], entries[4], entries[5]]),
+        ))
     }
 
     fn interface(

@@ -267,6 +267,8 @@ fn check_smoke(lines: &HashMap<String, Vec<Vec<String>>>) {
         ("material_layers", offset_of!(LayeredMaterial, layers)),
         ("layer_normal_map", offset_of!(LayeredLayer, normal_map)),
         ("layer_g", offset_of!(LayeredLayer, g)),
+        ("layer_phase", offset_of!(LayeredLayer, phase)),
+        ("layer_sggx_offdiag", offset_of!(LayeredLayer, sggx_offdiag)),
         ("error_field", offset_of!(LayeredError, field)),
         ("error_message", offset_of!(LayeredError, message)),
         ("sample_pdf", offset_of!(LayeredSample, pdf)),

@@ -363,3 +363,246 @@ fn absorbing_anisotropic_slab_over_a_diffuse_base_in_closed_form() {
         }
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// JSON, validation, textures.
+
+fn load(text: &str) -> Result<LayeredMaterial, Error> {
+    layered::json::material_from_json(text.as_bytes(), None)
+}
+
+fn with_sggx(sggx: &str) -> String {
+    format!(
+        r#"{{"layers": [
+  {{"interface": "dielectric", "ior": 1.5, "alpha": 0.2}},
+  {{"medium": {{"thickness": 0.5, "sigma_t": [1, 2, 3], "albedo": 0.9, "sggx": {sggx}}}}},
+  {{"interface": "diffuse", "albedo": 0.5}}
+]}}"#
+    )
+}
+
+#[test]
+fn json_forms_of_the_sggx_matrix() {
+    let s = [0.5f32, 0.8, 1.0, 0.1, -0.2, 0.05];
+    let m = load(&with_sggx(r#"{"S": [0.5, 0.8, 1.0, 0.1, -0.2, 0.05]}"#)).unwrap();
+    let l = m.layers[1];
+    assert_eq!(l.phase, LayeredPhase::Sggx as u32);
+    assert_eq!(l.sggx_diag.value, [s[0], s[1], s[2]]);
+    assert_eq!(l.sggx_offdiag.value, [s[3], s[4], s[5]]);
+    let rust = material(&[
+        LayeredLayer::dielectric(1.5, 0.2),
+        LayeredLayer::sggx_medium(0.5, [1.0, 2.0, 3.0], [0.9; 3], s),
+        LayeredLayer::diffuse([0.5; 3]),
+    ]);
+    let (wi, wo) = (dir(20.0, 0.0), dir(50.0, 100.0));
+    assert_eq!(
+        api::eval(&m, &point(), wi, wo, 1, 64).unwrap(),
+        api::eval(&rust, &point(), wi, wo, 1, 64).unwrap()
+    );
+    // diag/offdiag, with a texture.
+    let m = load(&with_sggx(
+        r#"{"diag": [0.5, 0.8, 1.0], "offdiag": {"texture": 4}}"#,
+    ))
+    .unwrap();
+    assert_eq!(m.layers[1].sggx_offdiag.texture, 4);
+    // The convenience forms.
+    let t = glam::Vec3::new(1.0, 2.0, 0.5);
+    for (form, want) in [
+        ("fibre", sggx::fibre(t.normalize(), 0.3)),
+        ("flakes", sggx::flakes(t.normalize(), 0.3)),
+    ] {
+        let m = load(&with_sggx(&format!(
+            r#"{{"{form}": [1, 2, 0.5], "roughness": 0.3}}"#
+        )))
+        .unwrap();
+        let l = m.layers[1];
+        let got = [
+            l.sggx_diag.value[0],
+            l.sggx_diag.value[1],
+            l.sggx_diag.value[2],
+            l.sggx_offdiag.value[0],
+            l.sggx_offdiag.value[1],
+            l.sggx_offdiag.value[2],
+        ];
+        for i in 0..6 {
+            assert!(
+                (got[i] - want[i]).abs() < 1e-6,
+                "{form}: {got:?} vs {want:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn json_sggx_errors_name_the_key() {
+    let cases = [
+        (r#"{"S": [1, 1, 1, 2, 0, 0]}"#, LayeredStatus::InvalidValue),
+        (r#"{"S": [0, 0, 0, 0, 0, 0]}"#, LayeredStatus::InvalidValue),
+        (r#"{"S": [1, 1, 1]}"#, LayeredStatus::JsonSchema),
+        (
+            r#"{"S": [1, 1, 1, 0, 0, 0], "fibre": [1, 0, 0]}"#,
+            LayeredStatus::JsonSchema,
+        ),
+        (r#"{"fibre": [1, 0, 0]}"#, LayeredStatus::JsonSchema),
+        (
+            r#"{"fibre": [0, 0, 0], "roughness": 0.5}"#,
+            LayeredStatus::InvalidValue,
+        ),
+        (
+            r#"{"flakes": [0, 0, 1], "roughness": 1.5}"#,
+            LayeredStatus::InvalidValue,
+        ),
+        (
+            r#"{"flakes": [0, 0, 1], "roughness": 0}"#,
+            LayeredStatus::InvalidValue,
+        ),
+        (
+            r#"{"S": [1, 1, 1, 0, 0, 0], "roughness": 0.5}"#,
+            LayeredStatus::JsonSchema,
+        ),
+        (r#"{"diag": [1, 1, 1]}"#, LayeredStatus::JsonSchema),
+        (
+            r#"{"diag": [-1, 1, 1], "offdiag": 0}"#,
+            LayeredStatus::InvalidValue,
+        ),
+        (
+            r#"{"fiber": [1, 0, 0], "roughness": 0.5}"#,
+            LayeredStatus::JsonSchema,
+        ),
+        (r#"[1, 1, 1, 0, 0, 0]"#, LayeredStatus::JsonSchema),
+    ];
+    for (sggx, status) in cases {
+        let e = load(&with_sggx(sggx)).expect_err(sggx);
+        assert_eq!(e.status, status, "{sggx}: {e}");
+        assert_eq!(e.layer, 1, "{sggx}: {e}");
+        let field = match sggx {
+            s if s.contains("fiber") => None,
+            r#"{"diag": [1, 1, 1]}"# => Some("offdiag"),
+            _ => Some("sggx"),
+        };
+        assert_eq!(e.field, field, "{sggx}: {e}");
+        assert!(e.line > 0, "{sggx}: located");
+    }
+    // "g" and "sggx" exclude each other.
+    let text = with_sggx(r#"{"S": [1, 1, 1, 0, 0, 0]}, "g": 0.3"#);
+    let e = load(&text).unwrap_err();
+    assert_eq!(
+        (e.status, e.field),
+        (LayeredStatus::JsonSchema, Some("sggx"))
+    );
+}
+
+#[test]
+fn descriptor_validation_names_the_sggx_fields() {
+    let check = |l: LayeredLayer| {
+        let m = material(&[l, LayeredLayer::diffuse([0.5; 3])]);
+        layered::validate::validate(&m).map_err(|e| (e.status, e.layer, e.field))
+    };
+    let ok = LayeredLayer::sggx_medium(1.0, [1.0; 3], [0.5; 3], tilted_fibres());
+    assert_eq!(check(ok), Ok(()));
+    let bad = |f: fn(&mut LayeredLayer), field: &'static str| {
+        let mut l = ok;
+        f(&mut l);
+        assert_eq!(
+            check(l),
+            Err((LayeredStatus::InvalidValue, 0, Some(field))),
+            "{field}"
+        );
+    };
+    bad(|l| l.phase = 2, "phase");
+    bad(|l| l.sggx_diag.value[1] = -0.5, "sggx_diag");
+    bad(|l| l.sggx_diag.value[0] = f32::NAN, "sggx_diag");
+    bad(|l| l.sggx_offdiag.value[2] = 2e6, "sggx_offdiag");
+    bad(
+        |l| {
+            l.sggx_diag = LayeredParam::constant(0.0);
+            l.sggx_offdiag = LayeredParam::constant(0.0);
+        },
+        "sggx_diag",
+    );
+    bad(
+        |l| l.sggx_diag = LayeredParam::constant(0.0),
+        "sggx_offdiag",
+    );
+    bad(|l| l.sggx_offdiag.value = [0.9, 0.9, -0.9], "sggx_offdiag");
+    bad(|l| l.sggx_offdiag.texture = -1, "sggx_offdiag");
+    // A Henyey-Greenstein medium does not read the SGGX fields, and an SGGX one not `g`.
+    let mut hg = LayeredLayer::medium(1.0, [1.0; 3], [0.5; 3], 0.0);
+    hg.sggx_diag.value = [-1.0; 3];
+    assert_eq!(check(hg), Ok(()));
+    let mut s = ok;
+    s.g.value[0] = 5.0;
+    assert_eq!(check(s), Ok(()));
+}
+
+/// Texels: a texture id's value is (1 + id) / 10 per channel, except texture 9, whose texel
+/// is not positive semi-definite.
+unsafe extern "C" fn texels(
+    _: *mut std::ffi::c_void,
+    q: *const LayeredTextureQuery,
+    out: *mut f32,
+) {
+    let id = (*q).texture;
+    let v: [f32; 4] = match id {
+        9 => [5.0, -5.0, 5.0, 0.0],
+        _ => [(1 + id) as f32 / 10.0; 4],
+    };
+    for (i, x) in v.iter().enumerate() {
+        *out.add(i) = *x;
+    }
+}
+
+#[test]
+fn textured_sggx_matrices_resolve_like_constants() {
+    let base = LayeredLayer::sggx_medium(1.0, [2.0; 3], [0.8; 3], [0.3, 0.5, 1.0, 0.0, 0.0, 0.0]);
+    let mut textured = base;
+    textured.sggx_offdiag.texture = 1; // (0.2, 0.2, 0.2)
+    let mut constant = base;
+    constant.sggx_offdiag.value = [0.2; 3];
+    let mk = |l: LayeredLayer| {
+        let mut m = material(&[
+            LayeredLayer::dielectric(1.5, 0.2),
+            l,
+            LayeredLayer::diffuse([0.5; 3]),
+        ]);
+        m.texture_fn = Some(texels);
+        m
+    };
+    let (wi, wo) = (dir(30.0, 40.0), dir(60.0, 250.0));
+    let a = api::eval(&mk(textured), &point(), wi, wo, 5, 64).unwrap();
+    let b = api::eval(&mk(constant), &point(), wi, wo, 5, 64).unwrap();
+    assert_eq!(a, b);
+    // A texel that is not positive semi-definite is repaired (eigenvalues raised), never NaN.
+    let mut broken = base;
+    broken.sggx_offdiag.texture = 9;
+    let (f, _) = api::eval(&mk(broken), &point(), wi, wo, 5, 256).unwrap();
+    assert!(f.iter().all(|x| x.is_finite() && *x >= 0.0), "{f:?}");
+    let s = api::sample(&mk(broken), &point(), wi, 3).unwrap();
+    assert!(s.weight.iter().all(|x| x.is_finite()));
+}
+
+#[test]
+fn describe_and_the_isotropic_reduction_note() {
+    let mut notes = Vec::new();
+    let m = material(&[
+        LayeredLayer::dielectric(1.5, 0.2),
+        LayeredLayer::sggx_medium(1.0, [1.0; 3], [0.5; 3], [2.0, 2.0, 2.0, 0.0, 0.0, 0.0]),
+        LayeredLayer::sggx_medium(1.0, [1.0; 3], [0.5; 3], tilted_fibres()),
+        LayeredLayer::diffuse([0.5; 3]),
+    ]);
+    let s = stack::resolve_with(&m, &point(), Reduce::All, &mut |n| notes.push(n)).unwrap();
+    assert!(notes.contains(&stack::Note::IsotropicSggx { layer: 1 }));
+    assert!(!notes.contains(&stack::Note::IsotropicSggx { layer: 2 }));
+    assert!(!s.slabs[0].is_anisotropic() && s.slabs[1].is_anisotropic());
+    assert!(s.gaps[1].anisotropic);
+    // An empty SGGX medium is still removed.
+    let mut notes = Vec::new();
+    let e = material(&[
+        LayeredLayer::dielectric(1.5, 0.2),
+        LayeredLayer::sggx_medium(0.0, [1.0; 3], [0.5; 3], tilted_fibres()),
+        LayeredLayer::diffuse([0.5; 3]),
+    ]);
+    let s = stack::resolve_with(&e, &point(), Reduce::All, &mut |n| notes.push(n)).unwrap();
+    assert!(s.slabs.is_empty());
+    assert!(notes.contains(&stack::Note::EmptyMedium { layer: 1 }));
+}

@@ -83,6 +83,8 @@ int main(void) {
     printf("layout material_layers %zu\n", offsetof(LayeredMaterial, layers));
     printf("layout layer_normal_map %zu\n", offsetof(LayeredLayer, normal_map));
     printf("layout layer_g %zu\n", offsetof(LayeredLayer, g));
+    printf("layout layer_phase %zu\n", offsetof(LayeredLayer, phase));
+    printf("layout layer_sggx_offdiag %zu\n", offsetof(LayeredLayer, sggx_offdiag));
     printf("layout error_field %zu\n", offsetof(LayeredError, field));
     printf("layout error_message %zu\n", offsetof(LayeredError, message));
     printf("layout sample_pdf %zu\n", offsetof(LayeredSample, pdf));

@@ -252,7 +252,8 @@ static int check_textures(Scene *s, Material *m, char *err, size_t errlen) {
             {&l->k, "k", TEX_LINEAR},             {&l->alpha_u, "alpha_u", TEX_LINEAR},
             {&l->alpha_v, "alpha_v", TEX_LINEAR}, {&l->albedo, "albedo", TEX_COLOR},
             {&l->thickness, "thickness", TEX_LINEAR}, {&l->sigma_t, "sigma_t", TEX_LINEAR},
-            {&l->g, "g", TEX_LINEAR},
+            {&l->g, "g", TEX_LINEAR},             {&l->sggx_diag, "sggx_diag", TEX_LINEAR},
+            {&l->sggx_offdiag, "sggx_offdiag", TEX_LINEAR},
         };
         for (size_t k = 0; k < sizeof params / sizeof params[0]; k++)
             if (use_texture(s, params[k].p->texture, params[k].kind, m->name, (int)i,

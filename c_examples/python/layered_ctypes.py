@@ -27,7 +27,8 @@ class Param(C.Structure):
 class Layer(C.Structure):
     _fields_ = [("kind", C.c_uint32), ("ior", Param), ("eta", Param), ("k", Param),
                 ("alpha_u", Param), ("alpha_v", Param), ("albedo", Param),
-                ("normal_map", C.c_int32), ("thickness", Param), ("sigma_t", Param), ("g", Param)]
+                ("normal_map", C.c_int32), ("thickness", Param), ("sigma_t", Param), ("g", Param),
+                ("phase", C.c_uint32), ("sggx_diag", Param), ("sggx_offdiag", Param)]
 
 
 TEXTURE_FN = C.CFUNCTYPE(None, C.c_void_p, C.c_void_p, C.POINTER(C.c_float))

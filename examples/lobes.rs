@@ -132,7 +132,11 @@ fn svg(name: &str, curves: &[(usize, usize, bool, Curve)]) -> String {
                 .iter()
                 .map(|&(t, v)| format!("{:.1},{:.1}", px(t), py(v)))
                 .collect();
-            let dash = if *iso { r#" stroke-dasharray="5,4""# } else { "" };
+            let dash = if *iso {
+                r#" stroke-dasharray="5,4""#
+            } else {
+                ""
+            };
             let _ = write!(
                 s,
                 r#"<polyline points="{}" fill="none" stroke="{}" stroke-width="1.5"{dash}/>"#,

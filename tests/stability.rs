@@ -284,13 +284,16 @@ fn unbiased_estimators_agree_on_every_bench_material() {
     let mats = bench_materials();
     let rows: Vec<Result<String, String>> = mats
         .par_iter()
-        .enumerate()
-        .map(|(i, (name, m))| {
+        .map(|(name, m)| {
             let mut u = *m;
             u.estimator = LayeredEstimator::Unidirectional as u32;
             let mut b = *m;
             b.estimator = LayeredEstimator::Bidirectional as u32;
-            let seed = (i as u64 + 1) << 40;
+            // Seeded by the name (FNV-1a), so adding a material does not reseed the others.
+            let h = name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+                (h ^ b as u64).wrapping_mul(0x1000_0000_01b3)
+            });
+            let seed = (h >> 24) << 40;
             let (mu, su) = api_estimate(&u, wi, wo, seed, 200_000);
             let (mb, sb) = api_estimate(&b, wi, wo, seed + (1 << 32), 60_000);
             let mut ok = true;

@@ -51,6 +51,9 @@ fn mean(v: [f32; 3]) -> f64 {
     v.iter().map(|&x| x as f64).sum::<f64>() / 3.0
 }
 
+/// A direction pair of bench/directions.json: name, (theta, phi) of wi and of wo in degrees.
+type Pair = (&'static str, (f64, f64), (f64, f64));
+
 /// One curve: (signed outgoing angle, f |cos| averaged over channels).
 type Curve = Vec<(f64, f64)>;
 
@@ -126,8 +129,7 @@ fn svg(name: &str, curves: &[(usize, usize, bool, Curve)]) -> String {
             x0 + pad - 3.0,
             pad + 4.0
         );
-        for (ci, plane, iso, c) in curves.iter().filter(|c| c.0 == k) {
-            let _ = ci;
+        for (_, plane, iso, c) in curves.iter().filter(|c| c.0 == k) {
             let pts: Vec<String> = c
                 .iter()
                 .map(|&(t, v)| format!("{:.1},{:.1}", px(t), py(v)))
@@ -155,7 +157,7 @@ fn svg(name: &str, curves: &[(usize, usize, bool, Curve)]) -> String {
         }
         let _ = write!(
             s,
-            r#"<text x="{}" y="{}" fill="#444">dashed: S = identity</text>"#,
+            r##"<text x="{}" y="{}" fill="#444">dashed: S = identity</text>"##,
             x0 + pad + 6.0,
             pad + 42.0
         );
@@ -194,7 +196,7 @@ fn main() {
     }
     std::fs::create_dir_all(&out).unwrap();
     let (spp, calls) = if quick { (256, 2000) } else { (4096, 40_000) };
-    let pairs: [(&str, (f64, f64), (f64, f64)); 5] = [
+    let pairs: [Pair; 5] = [
         ("normal", (0.0, 0.0), (0.0, 0.0)),
         ("oblique", (60.0, 0.0), (40.0, 180.0)),
         ("grazing", (85.0, 0.0), (80.0, 180.0)),

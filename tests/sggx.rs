@@ -606,3 +606,70 @@ fn describe_and_the_isotropic_reduction_note() {
     assert!(s.slabs.is_empty());
     assert!(notes.contains(&stack::Note::EmptyMedium { layer: 1 }));
 }
+
+#[test]
+fn random_matrices_give_finite_non_negative_results_in_every_estimator() {
+    // Degenerate, huge, tiny and rotated matrices: eval, sample and pdf stay finite and
+    // non-negative, and only invalid matrices are refused (with the right field).
+    let mut rng = Sampler::new(2024);
+    let pick = |rng: &mut Sampler| -> f32 {
+        let u = rng.uniform();
+        match (rng.uniform() * 6.0) as u32 {
+            0 => 0.0,
+            1 => 1e-40,
+            2 => 1e-6 * u,
+            3 => 1e6 * u,
+            _ => u,
+        }
+    };
+    let (mut valid, mut refused) = (0, 0);
+    for k in 0..300u64 {
+        let d = [pick(&mut rng), pick(&mut rng), pick(&mut rng)];
+        // Off-diagonal entries up to 1.2 times the largest positive semi-definite value.
+        let o = [(0, 1), (0, 2), (1, 2)]
+            .map(|(i, j)| (d[i] * d[j]).sqrt() * 1.2 * (2.0 * rng.uniform() - 1.0));
+        let s = [d[0], d[1], d[2], o[0], o[1], o[2]];
+        let e = [
+            LayeredEstimator::Unidirectional,
+            LayeredEstimator::Bidirectional,
+            LayeredEstimator::Approximate,
+        ][k as usize % 3];
+        let m = with(
+            material(&[
+                LayeredLayer::dielectric(1.5, 0.3),
+                LayeredLayer::sggx_medium(0.5 + rng.uniform(), [2.0, 1.0, 0.5], [0.9; 3], s),
+                LayeredLayer::conductor([0.2, 0.92, 1.1], [3.91, 2.45, 2.14], 0.3),
+            ]),
+            e,
+        );
+        if let Err(err) = layered::validate::validate(&m) {
+            assert_eq!(err.status, LayeredStatus::InvalidValue, "{s:?}");
+            assert!(
+                matches!(err.field, Some("sggx_diag" | "sggx_offdiag")),
+                "{s:?}: {err}"
+            );
+            assert!(sggx::check(&s).is_err(), "{s:?}");
+            refused += 1;
+            continue;
+        }
+        valid += 1;
+        let wi = dir(89.0 * rng.uniform() as f64, 360.0 * rng.uniform() as f64);
+        let wo = dir(89.0 * rng.uniform() as f64, 360.0 * rng.uniform() as f64);
+        let (f, _) = api::eval(&m, &point(), wi, wo, k, 8).unwrap();
+        assert!(
+            f.iter().all(|x| x.is_finite() && *x >= 0.0),
+            "{s:?}: f {f:?}"
+        );
+        let smp = api::sample(&m, &point(), wi, k).unwrap();
+        assert!(
+            smp.weight.iter().all(|x| x.is_finite() && *x >= 0.0) && smp.pdf.is_finite(),
+            "{s:?}: sample {smp:?}"
+        );
+        let p = api::pdf(&m, &point(), wi, wo, k).unwrap();
+        assert!(p.is_finite() && p >= 0.0, "{s:?}: pdf {p}");
+    }
+    assert!(
+        valid > 150 && refused > 10,
+        "{valid} valid, {refused} refused"
+    );
+}

@@ -4,7 +4,7 @@
 //! Layered Materials" (EG 2020).
 //!
 //! Data flows one way: `ffi` (C ABI) -> `api` -> `stack` (resolved layers at one shading point)
-//! -> `estimator` -> the BSDF pieces (`microfacet`, `fresnel`, `interface`, `medium`).
+//! -> `estimator` -> the BSDF pieces (`microfacet`, `fresnel`, `interface`, `medium`, `sggx`).
 
 // `!(x > 0.0)` is deliberate throughout: it is true for NaN, which must be rejected too.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -25,6 +25,7 @@ pub mod microfacet_ms;
 pub mod normal_map;
 pub mod pool;
 pub mod rng;
+pub mod sggx;
 pub mod stack;
 pub mod status;
 pub mod thin_film;

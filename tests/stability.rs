@@ -296,15 +296,18 @@ fn unbiased_estimators_agree_on_every_bench_material() {
     let mats = bench_materials();
     let rows: Vec<Result<String, String>> = mats
         .par_iter()
-        .enumerate()
-        .map(|(i, (name, m))| {
+        .map(|(name, m)| {
             let mut u = *m;
             u.estimator = LayeredEstimator::Unidirectional as u32;
             let mut b = *m;
             b.estimator = LayeredEstimator::Bidirectional as u32;
             let mut w = *m;
             w.estimator = LayeredEstimator::RandomWalk as u32;
-            let seed = common::stream((i as u64 + 1) << 40);
+            // Seeded by the name (FNV-1a), so adding a material does not reseed the others.
+            let h = name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+                (h ^ b as u64).wrapping_mul(0x1000_0000_01b3)
+            });
+            let seed = common::stream((h >> 24) << 40);
             let (mu, su) = api_estimate(&u, wi, wo, seed, 200_000);
             let (mb, sb) = api_estimate(&b, wi, wo, seed + (1 << 32), 60_000);
             let (mw, sw) = api_estimate(&w, wi, wo, seed + (2 << 32), 200_000);

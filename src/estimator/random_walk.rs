@@ -68,7 +68,7 @@ use glam::Vec3;
 
 use crate::estimator::unidirectional::{PathStats, PATH_CAP};
 use crate::interface::{Interface, Scatter};
-use crate::medium::{phase, sample_hg, Flight};
+use crate::medium::Flight;
 use crate::rng::Sampler;
 use crate::stack::Stack;
 use crate::Rgb;
@@ -149,7 +149,7 @@ impl Pos {
             } else {
                 self.slab_top + s.thickness - self.z
             };
-            match s.fly(depth.max(0.0) / cos, *beta, rng.next2()) {
+            match s.fly(depth.max(0.0) / cos, *beta, dir, rng.next2()) {
                 Flight::Scatter { t, weight } => {
                     *beta *= weight;
                     let dz = (t * cos).min(depth);
@@ -415,18 +415,6 @@ fn roulette(events: u32, beta: &mut Rgb, rng: &mut Sampler) -> bool {
     true
 }
 
-/// Optical depth from depth `z` of gap `g` (inside `slab`) to the boundary a direction heads
-/// for (`up`: the top).
-#[inline]
-fn depth_to(stack: &Stack, g: usize, slab: usize, z: f32, up: bool) -> Rgb {
-    let above = stack.optical_depth_to(g, slab, z);
-    if up {
-        above
-    } else {
-        stack.gaps[g].tau - above
-    }
-}
-
 /// The walk of light entering along `-src` towards `dst`: an estimate of f(src -> dst)
 /// (without the cosine).
 fn walk(stack: &Stack, src: Vec3, dst: Vec3, rng: &mut Sampler, stats: &mut PathStats) -> Rgb {
@@ -451,21 +439,20 @@ fn walk(stack: &Stack, src: Vec3, dst: Vec3, rng: &mut Sampler, stats: &mut Path
                 stats.vertices += 1;
                 let (g, s) = (pos.gap, pos.slab as usize);
                 let slab = &stack.slabs_of(g)[s];
+                let at = stack.depth_at(g, s, pos.z);
                 for e in chain.iter().filter(|e| e.gap == g) {
-                    let p = phase(-dir, e.p, slab.g);
-                    let tau = depth_to(stack, g, s, pos.z, e.p.z > 0.0);
-                    let tr = (-tau / e.p.z.abs()).exp();
+                    let p = slab.phase(-dir, e.p);
+                    let tr = stack.transmittance_from(&at, e.p);
                     f += beta * p * tr * e.a * power(e.pdf, p);
                 }
-                let d = sample_hg(dir, slab.g, rng.next2());
+                let d = slab.sample_phase(dir, rng.next2());
                 if let (Some(x), true) = (rough_x, g == t.inner && (d.z > 0.0) == t.top) {
                     // The phase sample heads for a rough X: evaluate X there.
                     let x = &stack.interfaces[x];
                     let fx = x.eval(-d, t.w);
                     if fx != Rgb::ZERO {
-                        let tau = depth_to(stack, g, s, pos.z, t.top);
-                        let w = power(phase(-dir, d, slab.g), x.pdf_transmission(t.w, -d));
-                        f += beta * (-tau / d.z.abs()).exp() * fx * t.end * w;
+                        let w = power(slab.phase(-dir, d), x.pdf_transmission(t.w, -d));
+                        f += beta * stack.transmittance_from(&at, d) * fx * t.end * w;
                     }
                 }
                 dir = d;

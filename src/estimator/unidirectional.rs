@@ -51,7 +51,7 @@ use arrayvec::ArrayVec;
 use glam::Vec3;
 
 use crate::interface::Interface;
-use crate::medium::{attenuation, phase, sample_hg, Flight};
+use crate::medium::Flight;
 use crate::rng::Sampler;
 use crate::stack::{Stack, MAX};
 use crate::Rgb;
@@ -125,7 +125,7 @@ impl Pos {
                 self.slab_top + s.thickness - self.z
             };
             let len = depth.max(0.0) / cos;
-            match s.fly(len, *beta, rng.next2()) {
+            match s.fly(len, *beta, dir, rng.next2()) {
                 Flight::Scatter { t, weight } => {
                     *beta *= weight;
                     let dz = (t * cos).min(depth);
@@ -610,16 +610,11 @@ pub fn eval_path(
                 }
                 stats.vertices += 1;
                 let slab = &stack.slabs_of(pos.gap)[pos.slab as usize];
-                // Optical depth from the top of the gap down to the vertex, for both connections.
-                let tau_above = stack.optical_depth_to(pos.gap, pos.slab as usize, pos.z);
+                // The vertex, for the transmittances of both connections.
+                let at = stack.depth_at(pos.gap, pos.slab as usize, pos.z);
                 if let Some(l) = chain.get(stack, exit, exit.k(pos.gap)) {
-                    let tau = if exit.top {
-                        tau_above
-                    } else {
-                        stack.gaps[pos.gap].tau - tau_above
-                    };
-                    let t = attenuation(tau / l.u.z.abs());
-                    f += beta * phase(-dir, l.u, slab.g) * t * l.a;
+                    let t = stack.transmittance_from(&at, l.u);
+                    f += beta * slab.phase(-dir, l.u) * t * l.a;
                 }
                 // The three-way weights are a function of the path, so they apply whether or
                 // not this call's reflected link exists.
@@ -627,16 +622,15 @@ pub fn eval_path(
                 if let (true, Some(r)) = (in_gap1, refl) {
                     // Down to the interface below along the reflected link.
                     let d = -r.up;
-                    let p = phase(-dir, d, slab.g);
-                    let below = stack.gaps[1].tau - tau_above;
-                    let t = attenuation(below / d.z.abs());
+                    let p = slab.phase(-dir, d);
+                    let t = stack.transmittance_from(&at, d);
                     let depth = scattering_depth(stack, 1, Some((pos.slab as usize, pos.z)));
                     f += beta * p * t * r.a * r.weight(p * crossing(depth, d), 0.0);
                 }
-                let new_dir = sample_hg(dir, slab.g, rng.next2());
+                let new_dir = slab.sample_phase(dir, rng.next2());
                 prev = if in_gap1 && new_dir.z < 0.0 {
                     let depth = scattering_depth(stack, 1, Some((pos.slab as usize, pos.z)));
-                    Prev::DownFrom(phase(-dir, new_dir, slab.g) * crossing(depth, new_dir), 0.0)
+                    Prev::DownFrom(slab.phase(-dir, new_dir) * crossing(depth, new_dir), 0.0)
                 } else {
                     Prev::Other
                 };
@@ -764,7 +758,7 @@ pub fn sample_path(
                 stats.vertices += 1;
                 delta = false;
                 let slab = &stack.slabs_of(pos.gap)[pos.slab as usize];
-                dir = sample_hg(dir, slab.g, rng.next2());
+                dir = slab.sample_phase(dir, rng.next2());
             }
             Event::Boundary { up } => {
                 let Some((j, _)) = boundary_interface(stack, pos.gap, up) else {

@@ -230,12 +230,16 @@ fn anisotropic_transmission_obeys_its_reciprocity_rule() {
 #[test]
 fn sample_matches_eval_anisotropic() {
     let conductor = LayeredLayer::conductor([0.2, 0.92, 1.1], [3.91, 2.45, 2.14], 0.2);
-    sample_matches_eval(
-        "fibres over conductor",
-        &brushed(conductor),
-        dir(40.0, 30.0),
-    );
-    sample_matches_eval("flake sheen", &flake_sheen(), dir(60.0, 200.0));
+    // Proposals for the eval side: a cosine lobe plus one around the mirror direction.
+    for (name, m, wi) in [
+        ("fibres over conductor", brushed(conductor), dir(40.0, 30.0)),
+        ("flake sheen", flake_sheen(), dir(60.0, 200.0)),
+    ] {
+        let q = Proposal::default()
+            .cosine_up(0.6)
+            .lobe(0.4, proposal::mirror(wi), 0.5);
+        sample_matches_eval(name, &m, wi, &q, 3_000_000, 3_000_000);
+    }
 }
 
 #[test]

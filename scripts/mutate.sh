@@ -20,7 +20,7 @@ tests=${LAYERED_MUTANT_TESTS:-"physics closed_forms smooth bidirectional mis med
 if [ $# -gt 0 ]; then patches=("$@"); else patches=(tests/mutations/*.patch); fi
 mkdir -p "$scratch"
 results=$scratch/results.txt
-: >"$results"
+: >>"$results"
 say() { echo "$*" | tee -a "$results"; }
 test_args=()
 for t in $tests; do test_args+=(--test "$t"); done
@@ -38,9 +38,17 @@ for p in "${patches[@]}"; do
     fi
     (cd "$copy" && git apply "$root/$p")
     log=$scratch/$name.log
+    # A "Tests: a b" line in the patch's header narrows the run to those binaries (to save
+    # time where the mutated code cannot reach the others), unless LAYERED_MUTANT_TESTS is set.
+    args=("${test_args[@]}")
+    only=$(sed -n 's/^Tests: *//p' "$p" | head -1)
+    if [ -n "$only" ] && [ -z "${LAYERED_MUTANT_TESTS:-}" ]; then
+        args=()
+        for t in $only; do args+=(--test "$t"); done
+    fi
     start=$(date +%s)
     (cd "$copy" && CARGO_TARGET_DIR=$scratch/target nice cargo test --no-fail-fast \
-        "${test_args[@]}" >"$log" 2>&1)
+        "${args[@]}" >"$log" 2>&1)
     rc=$?
     secs=$(( $(date +%s) - start ))
     if grep -q "^error\(\[E[0-9]*\]\)\?:" "$log" && ! grep -q "^test result" "$log"; then

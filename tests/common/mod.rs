@@ -1,7 +1,11 @@
 //! Shared helpers for the physics tests: materials, Monte Carlo means with standard errors,
 //! direction helpers; `stats` (seeds, tolerances, sensitivity, chi-square), `proposal` (the
 //! tests' own direction sampler), `closed` (closed forms written independently of the library).
-#![allow(dead_code, clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+#![allow(
+    dead_code,
+    clippy::needless_range_loop,
+    clippy::neg_cmp_op_on_partial_ord
+)]
 
 pub mod closed;
 pub mod proposal;

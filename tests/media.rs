@@ -1,11 +1,12 @@
 //! Next-event estimation in media against closed forms: single scattering in a slab.
 //!
-//! With a single-scattering albedo of 1e-3, light scattered twice carries about 1e-3 of what
-//! is scattered once (the second collision also multiplies by the albedo), so the
-//! single-scattering formula is exact to about 0.1%, below the 0.5% the checks detect. The
-//! media have optical depths around 0.5-1.5 and chromatic sigma_t, so the transmittances of
-//! the connections (to the exit from depth z, through the chain) matter at first order:
-//! a 3% error in the transmittance of a medium vertex's connection changes f by 1-3%.
+//! With a single-scattering albedo of 1e-4, light scattered twice carries about 1e-4 of what
+//! is scattered once (the second collision also multiplies by the albedo; at 1e-3 the double
+//! scattering showed as a +0.15% bias, 4.5 se at one seed), so the single-scattering formula
+//! is exact to a few 0.01%, well below the 0.5% the checks detect. The media have optical
+//! depths of 0.35-1.4 and chromatic sigma_t, so the transmittances of the connections (to
+//! the exit from depth z, through the chain) matter at first order: a 3% error in the
+//! transmittance of a medium vertex's connection changes f by 1-3%.
 
 mod common;
 
@@ -13,7 +14,7 @@ use common::closed::{self, D3};
 use common::*;
 use layered::*;
 
-const A: f32 = 1e-3;
+const A: f32 = 1e-4;
 const G: f32 = 0.4;
 const SIGMA: [f32; 3] = [0.5, 1.0, 2.0];
 const D: f32 = 0.7;

@@ -141,7 +141,7 @@ fn parse_args() -> Config {
             _ => usage(),
         }
     }
-    if !(c.scale > 0.0) {
+    if c.scale.is_nan() || c.scale <= 0.0 {
         usage();
     }
     c.long_secs *= c.scale;

@@ -86,7 +86,8 @@ def main():
     rows = np.tile(wo, (args.trials, 1))
     fig, ax = plt.subplots(figsize=(7, 4.8))
     print(f"{'estimator':<15} {'paths':>6} {'us/estimate':>12} {'rel. RMSE':>10}")
-    for est, marker in (("unidirectional", "o"), ("bidirectional", "s"), ("approximate", "^")):
+    for est, marker in (("unidirectional", "o"), ("bidirectional", "s"), ("random_walk", "D"),
+                        ("approximate", "^")):
         m = base.with_estimator(est)
         times, errors = [], []
         for s in ([1] if est == "approximate" else counts):

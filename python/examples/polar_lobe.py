@@ -25,7 +25,7 @@ import layered  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 DEFAULT = HERE.parents[1] / "examples" / "materials" / "coated_conductor.json"
-ESTIMATORS = ("unidirectional", "bidirectional", "approximate")
+ESTIMATORS = ("unidirectional", "bidirectional", "random_walk", "approximate")
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 
@@ -62,7 +62,7 @@ def main():
     if not transmits:
         ax.set_thetamin(-90)
         ax.set_thetamax(90)
-    styles = {"unidirectional": "-", "bidirectional": "--", "approximate": ":"}
+    styles = {"unidirectional": "-", "bidirectional": "--", "random_walk": "-.", "approximate": ":"}
     for est in ESTIMATORS:
         m = base.with_estimator(est)
         t = time.perf_counter()

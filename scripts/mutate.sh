@@ -8,7 +8,7 @@
 #   scripts/mutate.sh tests/mutations/ggx-*.patch
 #
 # Environment: LAYERED_MUTANT_DIR (scratch folder, default target/mutants),
-# LAYERED_MUTANT_TESTS (test binaries, default below). Results go to stdout and to
+# LAYERED_MUTANT_TESTS (test binaries, default below). Results go to stdout and are appended to
 # $LAYERED_MUTANT_DIR/results.txt; each mutant's log to $LAYERED_MUTANT_DIR/<name>.log.
 # A patch that no longer applies (the code it mutates changed) is reported as
 # "DOES NOT APPLY" and skipped: refresh it against the current source.

@@ -112,12 +112,11 @@ fn single_scattering_under_a_smooth_coat() {
     }
 }
 
-/// KNOWN BUG (see `tests/physics.rs::white_furnace_eval_smooth_slab`): a smooth coat over a
-/// scattering medium over a smooth conductor. Light scattered in the medium that reflects
-/// off the mirror base and leaves through the smooth coat has no connection in eval: eval
-/// gives about half of the non-delta albedo that `layered_sample` gives.
+/// A smooth coat over a scattering medium over a smooth conductor: light scattered in the
+/// medium that reflects off the mirror base and leaves through the smooth coat reaches eval
+/// only through the chain's mirror echo (without it eval gave about half of the non-delta
+/// albedo that `layered_sample` gives).
 #[test]
-#[ignore = "known bug: eval misses delta echoes between two smooth interfaces"]
 fn smooth_coat_medium_smooth_conductor_sample_vs_eval() {
     let m = material(&[
         LayeredLayer::dielectric(1.5, 0.0),
@@ -133,8 +132,31 @@ fn smooth_coat_medium_smooth_conductor_sample_vs_eval() {
         &m,
         wi,
         &q,
-        400_000,
-        400_000,
+        2_400_000,
+        2_400_000,
+    );
+}
+
+/// An exposed scattering medium over a smooth conductor: light scattered in the medium that
+/// reflects off the mirror below and leaves reaches eval only through the exit link's mirror
+/// echo (the exit gap has no near interface).
+#[test]
+fn exposed_medium_over_smooth_conductor_sample_vs_eval() {
+    let m = material(&[
+        LayeredLayer::medium(0.5, [0.3, 0.6, 1.2], [0.9; 3], 0.5),
+        LayeredLayer::conductor([0.2, 0.92, 1.1], [3.91, 2.45, 2.14], 0.0),
+    ]);
+    let wi = dir(40.0, 30.0);
+    let q = Proposal::default()
+        .cosine_up(0.5)
+        .lobe(0.5, proposal::mirror(wi), 0.4);
+    sample_matches_eval(
+        "exposed medium over a smooth conductor",
+        &m,
+        wi,
+        &q,
+        2_400_000,
+        2_400_000,
     );
 }
 

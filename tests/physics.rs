@@ -116,14 +116,11 @@ fn white_furnace_eval_grey_and_chromatic() {
     }
 }
 
-/// KNOWN BUG (reported with issue 15): eval misses light whose last scattering is followed
-/// by delta reflections inside a gap bounded by two exact smooth interfaces (here a medium
-/// vertex, a mirror reflection off the other face, then the exit through a smooth face):
-/// about 8-12% of the non-delta albedo of this slab, and half of the albedo of a smooth coat
-/// over a scattering medium over a smooth conductor (`tests/media.rs`). The sampled furnace
-/// above passes (the walk is right); eval has no connection that can reach those paths.
+/// Eval's white furnace on a chromatic smooth slab: light whose last scattering is followed by
+/// delta reflections inside the gap (a medium vertex, a mirror reflection off the other face,
+/// then the exit through a smooth face) reaches the exit only through the chain's mirror
+/// echoes (`unidirectional::echo`); without them eval lost 8-12% of the non-delta albedo.
 #[test]
-#[ignore = "known bug: eval misses delta echoes between two smooth interfaces"]
 fn white_furnace_eval_smooth_slab() {
     let both = Proposal::default().cosine_up(0.5).cosine_down(0.5);
     for theta in [10.0, 60.0] {
@@ -132,7 +129,7 @@ fn white_furnace_eval_smooth_slab() {
             &white_slab(CHROMATIC),
             dir(theta, 30.0),
             &both,
-            1_100_000,
+            16_000_000,
             3,
         );
         check(

@@ -201,6 +201,15 @@ impl Exit {
             self.n - g
         }
     }
+    /// Gap with chain index `k`.
+    #[inline]
+    fn gap(&self, k: usize) -> usize {
+        if self.top {
+            k
+        } else {
+            self.n - k
+        }
+    }
     /// Gap on the exit side of interface `j`.
     #[inline]
     fn exit_gap(&self, j: usize) -> usize {
@@ -230,6 +239,47 @@ struct Link {
     u: Vec3,
     a: Rgb,
     pdf: f32,
+    /// The mirror echo (see `echo`): the direction `m` light takes from a vertex of this gap
+    /// to the gap's far interface, whose delta reflection sends it along `u`, and the factor
+    /// (reflectance times the crossing back) that precedes `a`.
+    mirror: Option<(Vec3, Rgb)>,
+}
+
+/// Mirror echoes of link `k` (direction `u`) in a gap whose far interface (away from the exit)
+/// is exactly smooth and whose near interface is smooth too (or absent: the exit gap). Light
+/// arriving along `u` at the near interface may reflect there, cross the gap, reflect off the
+/// far interface and arrive along `u` again: with planar interfaces the loop closes, so the
+/// value `a` of a link takes the geometric sum `E = 1 / (1 - R_near T(m) R_far T(u))`; and a
+/// vertex of the gap may reach `u` through the far mirror, which no sampled direction can
+/// find (both events are delta) — the `mirror` connection. A rough near interface needs
+/// neither: its transmission connection after a delta reflection already has weight 1.
+/// Tilted (normal-mapped) smooth interfaces do not close the loop and are left out.
+fn echo(stack: &Stack, exit: Exit, k: usize, u: Vec3) -> (Rgb, Option<(Vec3, Rgb)>) {
+    let planar_smooth = |it: &Interface| it.smooth && it.frame.is_none();
+    let n = stack.n();
+    if k + 1 > n || !planar_smooth(&stack.interfaces[exit.interface_of(k + 1)]) {
+        return (Rgb::ONE, None);
+    }
+    let near = (k >= 1).then(|| &stack.interfaces[exit.interface_of(k)]);
+    if near.is_some_and(|it| !planar_smooth(it)) {
+        return (Rgb::ONE, None);
+    }
+    let far = &stack.interfaces[exit.interface_of(k + 1)];
+    let g = exit.gap(k);
+    let Some(rf) = far.sample_reflection(u, [0.0; 2]) else {
+        return (Rgb::ONE, None);
+    };
+    let m = -rf.dir;
+    let mirror = rf.weight * stack.gap_transmittance(g, u);
+    let e = match near.and_then(|it| it.sample_reflection(-u, [0.0; 2])) {
+        Some(rn) => {
+            let gain = rn.weight * stack.gap_transmittance(g, m) * mirror;
+            let inv = |x: f32| if x < 1.0 { 1.0 / (1.0 - x) } else { 0.0 };
+            Rgb::new(inv(gain.x), inv(gain.y), inv(gain.z))
+        }
+        None => Rgb::ONE,
+    };
+    (e, Some((m, mirror)))
 }
 
 /// The chain of directions from the exit, extended lazily as the walk goes deeper.
@@ -239,12 +289,13 @@ struct Chain {
 }
 
 impl Chain {
-    fn new(wo: Vec3, seed: u64) -> Chain {
+    fn new(stack: &Stack, exit: Exit, wo: Vec3, seed: u64) -> Chain {
         let mut links = ArrayVec::new();
         links.push(Link {
             u: wo,
             a: Rgb::splat(1.0 / wo.z.abs()),
             pdf: 0.0,
+            mirror: echo(stack, exit, 0, wo).1,
         });
         Chain {
             links,
@@ -261,26 +312,25 @@ impl Chain {
                 return None;
             }
             let it = &stack.interfaces[exit.interface_of(k1)];
-            let gap_prev = if exit.top {
-                k1 - 1
-            } else {
-                stack.n() - (k1 - 1)
-            };
+            let gap_prev = exit.gap(k1 - 1);
             // The sampled direction points away from the interface into the deeper gap; the link
             // stores the direction light travels there, towards the exit.
             let link = match it.chain_step(prev.u, self.rng.next2()) {
                 Some(s) => {
-                    let a = prev.a * stack.gap_transmittance(gap_prev, prev.u) * s.ratio;
+                    let (e, mirror) = echo(stack, exit, k1, -s.dir);
+                    let a = prev.a * stack.gap_transmittance(gap_prev, prev.u) * s.ratio * e;
                     Link {
                         u: -s.dir,
                         a,
                         pdf: s.pdf,
+                        mirror,
                     }
                 }
                 None => Link {
                     u: prev.u,
                     a: Rgb::ZERO,
                     pdf: 0.0,
+                    mirror: None,
                 },
             };
             self.links.push(link);
@@ -561,7 +611,7 @@ pub fn eval_path(
         top: wo.z > 0.0,
         n: stack.n(),
     };
-    let mut chain = Chain::new(wo, rng.next_u64());
+    let mut chain = Chain::new(stack, exit, wo, rng.next_u64());
     let mut f = Rgb::ZERO;
     let tw = three_way(stack, wi, wo);
     // Scattering depth of the gap under the top, for the three-way weights.
@@ -615,6 +665,10 @@ pub fn eval_path(
                 if let Some(l) = chain.get(stack, exit, exit.k(pos.gap)) {
                     let t = stack.transmittance_from(&at, l.u);
                     f += beta * slab.phase(-dir, l.u) * t * l.a;
+                    if let Some((m, mirror)) = l.mirror {
+                        let t = stack.transmittance_from(&at, m);
+                        f += beta * slab.phase(-dir, m) * t * mirror * l.a;
+                    }
                 }
                 // The three-way weights are a function of the path, so they apply whether or
                 // not this call's reflected link exists.

@@ -19,7 +19,7 @@
 //! the chain already accounts for that path. We generalise it with MIS for the
 //! interface-interface case the paper mentions: a reflection vertex followed by a straight
 //! crossing of the gap can be connected by the chain direction (`w_A`) or by its own sampled
-//! direction and a transmission connection at the next interface (`w_B`); the balance heuristic
+//! direction and a transmission connection at the next interface (`w_B`); the power heuristic
 //! weighs the chain's density against the reflection's. A transmission connection right after
 //! the entry has no competitor (`w_B = 1`); after any other vertex it is not made (`w_B = 0`).
 //! Medium vertices use the chain only (the paper's choice).
@@ -43,9 +43,10 @@
 //! **sample** is a weighted random walk from `wi`: absorption (media, Fresnel, albedo) stays in
 //! the throughput, which is the sample weight, and a path ends by Russian roulette only once
 //! its throughput falls below `ROULETTE_BELOW`. eval's light path does the same after interface
-//! events and its first medium vertices; after later medium vertices it keeps the analog
-//! roulette (survival = throughput), which in dense media saves more time than the extra
-//! vertices would save variance.
+//! events and its first medium vertices (all of them over a Lambertian base); after later
+//! medium vertices it keeps the analog roulette (survival = throughput), which in dense media
+//! over a conductor saves more time than the extra vertices would save variance
+//! (`weighted_medium_vertices`).
 
 use arrayvec::ArrayVec;
 use glam::Vec3;
@@ -161,10 +162,23 @@ impl Pos {
 /// random), which is where most of the variance of an analog walk came from.
 const ROULETTE_BELOW: f32 = 0.25;
 
-/// Medium vertices of an eval path that keep the weighted walk's roulette (measured on the
-/// bench: thin scattering layers gain up to 1.5x in their absorbed channels, dense media lose
-/// little).
+/// Medium vertices of an eval path that keep the weighted walk's roulette over a glossy or
+/// transmitting base (measured on the bench: thin scattering layers gain up to 1.5x in their
+/// absorbed channels, dense media lose little).
 const WEIGHTED_MEDIUM_VERTICES: u32 = 4;
+
+/// Medium vertices of an eval path that keep the weighted walk's roulette: all of them over a
+/// Lambertian base, whose light comes back up through the media again and again (measured:
+/// 0.75x -> 1.3x the random walk in the high-albedo channels of a coated diffuse, 0.6x -> 1.2x
+/// for the mug at grazing), `WEIGHTED_MEDIUM_VERTICES` otherwise (over a conductor the analog
+/// roulette in dense media saves more time than it costs variance: car paint 0.65x -> 0.5x
+/// with the weighted walk throughout). A function of the stack, so either is unbiased.
+fn weighted_medium_vertices(stack: &Stack) -> u32 {
+    match stack.interfaces.last().map(|it| &it.kind) {
+        Some(crate::interface::Kind::Diffuse { .. }) => u32::MAX,
+        _ => WEIGHTED_MEDIUM_VERTICES,
+    }
+}
 
 /// Russian roulette on the throughput; false ends the path. Below `below` a path survives
 /// with probability `max(beta) / below`, so survivors carry at least that.
@@ -400,6 +414,38 @@ fn three_way(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
         )
 }
 
+/// Base roughness below which the three-way strategies pay for their time over a scattering
+/// gap, and the reduced optical depth `sum tau (1 - g)` of that gap above which they do not.
+const THREE_WAY_BASE_ALPHA: f32 = 0.075;
+const THREE_WAY_REDUCED_DEPTH: f32 = 2.0;
+
+/// Whether the three-way strategies are worth their cost over a scattering gap under the top:
+/// they find light that crosses the gap nearly straight to a narrow base lobe and back. Measured
+/// on the bench against the random walk: with them, a coat over a dense forward medium over an
+/// alpha 0.01 metal gains 5-15x, the paper's Fig. 2 stack (base alpha 0.05, tau 1) up to 17x
+/// off-specular; without them, a base of alpha >= 0.1 (car paint, brushed lacquer, GHZ18's
+/// conductor) or a dense isotropic gap (red mug, tau(1-g) 3.2) runs 1.4-1.7x faster at about
+/// the same variance (car paint 0.6x -> 0.95x, red mug 0.5x -> 0.75x in R).
+fn scattering_gap_pays(stack: &Stack) -> bool {
+    let g = stack.interfaces[1].ggx;
+    if (g.ax * g.ay).sqrt() >= THREE_WAY_BASE_ALPHA {
+        return false;
+    }
+    let reduced: f32 = stack
+        .slabs_of(1)
+        .iter()
+        .filter(|s| s.scatters)
+        .map(|s| {
+            let g = match s.phase {
+                crate::medium::Phase::Hg(g) => g.max(0.0),
+                crate::medium::Phase::Sggx(_) => 0.0,
+            };
+            s.sigma_t.element_sum() / 3.0 * s.thickness * (1.0 - g)
+        })
+        .sum();
+    reduced < THREE_WAY_REDUCED_DEPTH
+}
+
 /// Whether `wi -> wo` lies off the specular peak of the base under the top: the half vector of
 /// the two directions refracted (smoothly) into the gap is more than two roughness widths
 /// from the normal, or a refraction is impossible. A function of the stack and the directions
@@ -525,10 +571,20 @@ fn four_weights(p1: f32, pc: f32, pf: f32, pr: f32, x: f32) -> [f32; 4] {
     }
 }
 
+/// Two-strategy MIS weight of the strategy with density `a` against `b`: the power heuristic
+/// (exponent 2). Measured on the bench, it beats the balance heuristic where a Lambertian or
+/// glossy base meets a rough coat (coated diffuse, absorbing gap: 0.7x -> 0.9-1.0x the random
+/// walk in the absorbed channels; coated conductor near the peak: 0.8x -> 1.1x), since one of
+/// the two strategies is the far better one over most of the domain.
 #[inline]
-fn balance(a: f32, b: f32) -> f32 {
-    if a + b > 0.0 {
-        a / (a + b)
+fn power(a: f32, b: f32) -> f32 {
+    if !(a > 0.0) {
+        return 0.0;
+    }
+    // As a ratio, so that large densities (narrow lobes) do not overflow when squared.
+    let r = b / a;
+    if r.is_finite() {
+        1.0 / (1.0 + r * r)
     } else {
         0.0
     }
@@ -622,7 +678,14 @@ pub fn eval_path(
     };
     // Over a clear gap, near the base's specular peak, the chain connection alone samples the
     // single bounce well and the other strategies only cost time and dilute its weight.
-    let tw = tw && (depth1 > 0.0 || off_peak(stack, wi, wo));
+    // Over a scattering gap, only a narrow base under a gap that keeps light directional gains
+    // from them (see `scattering_gap_pays`).
+    let tw = tw
+        && if depth1 > 0.0 {
+            scattering_gap_pays(stack)
+        } else {
+            off_peak(stack, wi, wo)
+        };
     // At medium vertices (many per path in dense media) the third strategy pays off only
     // for a narrow lobe below; elsewhere those paths keep the two-way weights.
     let tw_medium = tw && {
@@ -647,6 +710,7 @@ pub fn eval_path(
     let mut pos = entry(stack, wi);
     let mut prev = Prev::Entry;
     let mut medium_vertices = 0u32;
+    let weighted_medium_vertices = weighted_medium_vertices(stack);
     for _ in 0..PATH_CAP {
         // Weighted walk after an interface and the first medium vertices; analog roulette
         // after later medium vertices (dense media: many vertices that cost more time than
@@ -655,7 +719,7 @@ pub fn eval_path(
         match pos.fly(stack, dir, &mut beta, rng) {
             Event::Scatter => {
                 medium_vertices += 1;
-                if medium_vertices > WEIGHTED_MEDIUM_VERTICES {
+                if medium_vertices > weighted_medium_vertices {
                     rr_below = 1.0;
                 }
                 stats.vertices += 1;
@@ -710,7 +774,7 @@ pub fn eval_path(
                                 four_weights(p1, l.pdf, pf, it.pdf(l.u, a), x)[0]
                             } else {
                                 let depth = scattering_depth(stack, eg, None);
-                                balance(l.pdf, it.pdf(a, l.u) * crossing(depth, l.u))
+                                power(l.pdf, it.pdf(a, l.u) * crossing(depth, l.u))
                             }
                         } else {
                             match prev {
@@ -722,7 +786,7 @@ pub fn eval_path(
                                 }
                                 Prev::ExitReflection(p, _) => {
                                     let depth = scattering_depth(stack, pos.gap, None);
-                                    balance(p * crossing(depth, a), it.pdf_transmission(l.u, a))
+                                    power(p * crossing(depth, a), it.pdf_transmission(l.u, a))
                                 }
                                 Prev::DownFrom(..) | Prev::Other => 0.0,
                             }

@@ -138,6 +138,72 @@ unsafe fn batch_material<'a>(p: *const LayeredMaterial) -> Result<&'a LayeredMat
     })
 }
 
+/// The arguments every batch entry point shares, before checking. `wo` is `None` for a call
+/// that reads no `wo` (sample); `stats` is NULL for a call that writes none (sample, pdf).
+struct Call {
+    material: *const LayeredMaterial,
+    n: usize,
+    points: *const LayeredShadingPoint,
+    wi: *const f32,
+    wo: Option<*const f32>,
+    seed: u64,
+    threads: u32,
+    stats: *mut LayeredEvalStats,
+    row_status: *mut u32,
+}
+
+/// A batch call's arrays after the checks, as slices.
+struct Rows<'a, O> {
+    batch: Batch<'a>,
+    wi: &'a [[f32; 3]],
+    wo: &'a [[f32; 3]],
+    out: &'a mut [O],
+    stats: Option<&'a mut [LayeredEvalStats]>,
+    row_status: Option<&'a mut [u32]>,
+}
+
+impl Call {
+    /// The checks of every batch call, in one order (the material, then each array as listed
+    /// in the signature, then overlaps), with `out` holding `per_row` elements of `P` a row,
+    /// read back as rows of `O`.
+    ///
+    /// # Safety
+    /// As the batch entry points: non-NULL arrays hold `n` rows.
+    unsafe fn check<'a, P, O>(
+        self,
+        out: *mut P,
+        per_row: usize,
+    ) -> Result<Rows<'a, O>, BatchError> {
+        let material = batch_material(self.material)?;
+        let n = self.n;
+        let spans = [
+            span("points", self.points, n, 1, true, false)?,
+            span("wi", self.wi, n, 3, false, false)?,
+            match self.wo {
+                Some(wo) => span("wo", wo, n, 3, false, false)?,
+                None => None,
+            },
+            span("out", out.cast_const(), n, per_row, false, true)?,
+            span("stats", self.stats.cast_const(), n, 1, true, true)?,
+            span("row_status", self.row_status.cast_const(), n, 1, true, true)?,
+        ];
+        disjoint(&spans)?;
+        Ok(Rows {
+            batch: Batch {
+                material,
+                points: spans[0].map(|s| slice(Some(s))),
+                seed: self.seed,
+                threads: self.threads,
+            },
+            wi: slice(spans[1]),
+            wo: slice(spans[2]),
+            out: slice_mut(spans[3]).unwrap_or_default(),
+            stats: slice_mut(spans[4]),
+            row_status: slice_mut(spans[5]),
+        })
+    }
+}
+
 /// The seed `layered_eval_ex`, `layered_sample` or `layered_pdf` takes to reproduce row `row`
 /// of a batch call made with `seed`. Rows of calls made with different seeds are independent.
 #[no_mangle]
@@ -182,31 +248,20 @@ pub unsafe extern "C" fn layered_eval_batch(
     error: *mut LayeredError,
 ) -> LayeredStatus {
     batch_call(error, || {
-        let material = batch_material(material)?;
-        let spans = [
-            span("points", points, n, 1, true, false)?,
-            span("wi", wi, n, 3, false, false)?,
-            span("wo", wo, n, 3, false, false)?,
-            span("out", out_f as *const f32, n, 3, false, true)?,
-            span("stats", stats as *const LayeredEvalStats, n, 1, true, true)?,
-            span("row_status", row_status as *const u32, n, 1, true, true)?,
-        ];
-        disjoint(&spans)?;
-        let b = Batch {
+        let call = Call {
             material,
-            points: spans[0].map(|s| slice(Some(s))),
+            n,
+            points,
+            wi,
+            wo: Some(wo),
             seed,
             threads,
+            stats,
+            row_status,
         };
-        let out = slice_mut(spans[3]).unwrap_or_default();
-        b.eval(
-            slice(spans[1]),
-            slice(spans[2]),
-            samples,
-            out,
-            slice_mut(spans[4]),
-            slice_mut(spans[5]),
-        )
+        let r = call.check(out_f, 3)?;
+        r.batch
+            .eval(r.wi, r.wo, samples, r.out, r.stats, r.row_status)
     })
 }
 
@@ -230,25 +285,19 @@ pub unsafe extern "C" fn layered_sample_batch(
     error: *mut LayeredError,
 ) -> LayeredStatus {
     batch_call(error, || {
-        let material = batch_material(material)?;
-        let spans = [
-            span("points", points, n, 1, true, false)?,
-            span("wi", wi, n, 3, false, false)?,
-            span("out", out as *const LayeredSample, n, 1, false, true)?,
-            span("row_status", row_status as *const u32, n, 1, true, true)?,
-        ];
-        disjoint(&spans)?;
-        let b = Batch {
+        let call = Call {
             material,
-            points: spans[0].map(|s| slice(Some(s))),
+            n,
+            points,
+            wi,
+            wo: None,
             seed,
             threads,
+            stats: std::ptr::null_mut(),
+            row_status,
         };
-        b.sample(
-            slice(spans[1]),
-            slice_mut(spans[2]).unwrap_or_default(),
-            slice_mut(spans[3]),
-        )
+        let r = call.check(out, 1)?;
+        r.batch.sample(r.wi, r.out, r.row_status)
     })
 }
 
@@ -273,26 +322,18 @@ pub unsafe extern "C" fn layered_pdf_batch(
     error: *mut LayeredError,
 ) -> LayeredStatus {
     batch_call(error, || {
-        let material = batch_material(material)?;
-        let spans = [
-            span("points", points, n, 1, true, false)?,
-            span("wi", wi, n, 3, false, false)?,
-            span("wo", wo, n, 3, false, false)?,
-            span("out", out_pdf as *const f32, n, 1, false, true)?,
-            span("row_status", row_status as *const u32, n, 1, true, true)?,
-        ];
-        disjoint(&spans)?;
-        let b = Batch {
+        let call = Call {
             material,
-            points: spans[0].map(|s| slice(Some(s))),
+            n,
+            points,
+            wi,
+            wo: Some(wo),
             seed,
             threads,
+            stats: std::ptr::null_mut(),
+            row_status,
         };
-        b.pdf(
-            slice(spans[1]),
-            slice(spans[2]),
-            slice_mut(spans[3]).unwrap_or_default(),
-            slice_mut(spans[4]),
-        )
+        let r = call.check(out_pdf, 1)?;
+        r.batch.pdf(r.wi, r.wo, r.out, r.row_status)
     })
 }

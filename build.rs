@@ -1,7 +1,7 @@
 //! Gives `liblayered.so` its SONAME. Policy (semver, as Cargo reads it): before 1.0 every minor
-//! release may break the ABI, so 0.MINOR is in the name (`liblayered.so.0.2` for 0.2.x); from 1.0
+//! release may break the ABI, so 0.MINOR is in the name (`liblayered.so.0.3` for 0.3.x); from 1.0
 //! on, the major version alone (`liblayered.so.1`). A patch release keeps the SONAME, so programs
-//! linked against 0.2.0 run with 0.2.1. `scripts/install.sh` installs `liblayered.so.X.Y.Z` with
+//! linked against 0.3.0 run with 0.3.1. `scripts/install.sh` installs `liblayered.so.X.Y.Z` with
 //! the SONAME link and the `liblayered.so` development link.
 
 fn main() {

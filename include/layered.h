@@ -16,7 +16,7 @@
 // Version of the C ABI (the descriptor layout and the meaning of its fields), returned by
 // `layered_abi_version()`. A program compiled against this header should check that
 // `layered_abi_version() == LAYERED_ABI_VERSION` before calling anything else.
-#define LAYERED_ABI_VERSION 2
+#define LAYERED_ABI_VERSION 3
 
 // `LayeredMaterial::flags`: an opaque stack looks the same from below as from above (thin
 // shells). Without it an opaque stack is black from below. Transmissive stacks ignore it.
@@ -438,8 +438,13 @@ LayeredStatus layered_material_from_json(const char *json,
                                          struct LayeredMaterial *out,
                                          struct LayeredError *error);
 
-// Lists the names of `materials` in a JSON document as NUL-separated strings in `buf`
-// (capacity `cap` bytes) and their number in `*count`.
+// Lists the names of `materials` in a JSON library document (in the sorted order of the keys)
+// as NUL-separated strings in `buf` (capacity `cap` bytes) and their number in `*count`.
+//
+// Errors: `LAYERED_STATUS_NULL_POINTER` for a NULL `json`, `buf` or `count`; the JSON statuses
+// (with line, column and field in `error`) when the text is not a library document;
+// `LAYERED_STATUS_BUFFER_TOO_SMALL` when the strings need more than `cap` bytes (`error`, field
+// `"cap"`, says how many). On error nothing is written to `buf` or `count`.
 //
 // # Safety
 // `json` points to `len` readable bytes; `buf` to `cap` writable bytes; `count` writable;
@@ -450,6 +455,24 @@ LayeredStatus layered_json_material_names(const char *json,
                                           size_t cap,
                                           uint32_t *count,
                                           struct LayeredError *error);
+
+// Lists the `"textures"` array of a JSON library document `{"textures": [...], "materials":
+// {...}}` (the host's image paths, as written; texture id N names entry N, from 1) in file
+// order as NUL-separated strings in `buf` (capacity `cap` bytes) and their number in
+// `*count`: 0 when the document has no `"textures"`. The library never opens the images.
+//
+// Errors, buffer and `error` as for `layered_json_material_names`; `"textures"` that is not
+// an array, or an entry that is not a string (or holds a NUL character), is
+// `LAYERED_STATUS_JSON_SCHEMA` with field `"textures"` and the entry's line and column.
+//
+// # Safety
+// As `layered_json_material_names`.
+LayeredStatus layered_json_textures(const char *json,
+                                    size_t len,
+                                    char *buf,
+                                    size_t cap,
+                                    uint32_t *count,
+                                    struct LayeredError *error);
 
 // The seed `layered_eval_ex`, `layered_sample` or `layered_pdf` takes to reproduce row `row`
 // of a batch call made with `seed`. Rows of calls made with different seeds are independent.

@@ -350,8 +350,13 @@ pub unsafe extern "C" fn layered_material_from_json(
     })
 }
 
-/// Lists the names of `materials` in a JSON document as NUL-separated strings in `buf`
-/// (capacity `cap` bytes) and their number in `*count`.
+/// Lists the names of `materials` in a JSON library document (in the sorted order of the keys)
+/// as NUL-separated strings in `buf` (capacity `cap` bytes) and their number in `*count`.
+///
+/// Errors: `LAYERED_STATUS_NULL_POINTER` for a NULL `json`, `buf` or `count`; the JSON statuses
+/// (with line, column and field in `error`) when the text is not a library document;
+/// `LAYERED_STATUS_BUFFER_TOO_SMALL` when the strings need more than `cap` bytes (`error`, field
+/// `"cap"`, says how many). On error nothing is written to `buf` or `count`.
 ///
 /// # Safety
 /// `json` points to `len` readable bytes; `buf` to `cap` writable bytes; `count` writable;
@@ -369,17 +374,63 @@ pub unsafe extern "C" fn layered_json_material_names(
         let text = read_bytes(json, len)?;
         let (buf, count) = (non_null(buf)?, non_null(count)?);
         let names = crate::json::material_names(text).map_err(|e| write_error(error, &e))?;
-        let total: usize = names.iter().map(|n| n.len() + 1).sum();
-        if total > cap {
-            return Err(LayeredStatus::BufferTooSmall);
-        }
-        let mut at = 0;
-        for n in &names {
-            std::ptr::copy_nonoverlapping(n.as_ptr() as *const c_char, buf.add(at), n.len());
-            *buf.add(at + n.len()) = 0;
-            at += n.len() + 1;
-        }
-        *count = names.len() as u32;
-        Ok(())
+        write_strings(&names, buf, cap, count, error)
     })
+}
+
+/// Lists the `"textures"` array of a JSON library document `{"textures": [...], "materials":
+/// {...}}` (the host's image paths, as written; texture id N names entry N, from 1) in file
+/// order as NUL-separated strings in `buf` (capacity `cap` bytes) and their number in
+/// `*count`: 0 when the document has no `"textures"`. The library never opens the images.
+///
+/// Errors, buffer and `error` as for `layered_json_material_names`; `"textures"` that is not
+/// an array, or an entry that is not a string (or holds a NUL character), is
+/// `LAYERED_STATUS_JSON_SCHEMA` with field `"textures"` and the entry's line and column.
+///
+/// # Safety
+/// As `layered_json_material_names`.
+#[no_mangle]
+pub unsafe extern "C" fn layered_json_textures(
+    json: *const c_char,
+    len: usize,
+    buf: *mut c_char,
+    cap: usize,
+    count: *mut u32,
+    error: *mut LayeredError,
+) -> LayeredStatus {
+    guard(|| {
+        let text = read_bytes(json, len)?;
+        let (buf, count) = (non_null(buf)?, non_null(count)?);
+        let paths = crate::json::texture_list(text).map_err(|e| write_error(error, &e))?;
+        write_strings(&paths, buf, cap, count, error)
+    })
+}
+
+/// Writes `list` into `buf` as NUL-terminated strings one after another and its length into
+/// `*count`; when they need more than `cap` bytes, writes neither and answers
+/// `LAYERED_STATUS_BUFFER_TOO_SMALL`, naming the size they need in `error`.
+unsafe fn write_strings(
+    list: &[String],
+    buf: *mut c_char,
+    cap: usize,
+    count: *mut u32,
+    error: *mut LayeredError,
+) -> Result<(), LayeredStatus> {
+    let total: usize = list.iter().map(|n| n.len() + 1).sum();
+    if total > cap {
+        let s = LayeredStatus::BufferTooSmall;
+        let text = format!(
+            "the {} strings need {total} bytes; cap is {cap}",
+            list.len()
+        );
+        return Err(write_error(error, &Error::new(s, -1, Some("cap"), text)));
+    }
+    let mut at = 0;
+    for n in list {
+        std::ptr::copy_nonoverlapping(n.as_ptr() as *const c_char, buf.add(at), n.len());
+        *buf.add(at + n.len()) = 0;
+        at += n.len() + 1;
+    }
+    *count = list.len() as u32;
+    Ok(())
 }

@@ -15,8 +15,9 @@
 //! }
 //! ```
 //!
-//! A library of named materials (read with a name; the `"textures"` key belongs to the host and
-//! is accepted but not read):
+//! A library of named materials (read with a name). Its `"textures"` array lists the host's
+//! image paths, texture id N naming entry N (from 1); the library hands the list to the host
+//! (`texture_list`, `layered_json_textures`) and never opens the images:
 //!
 //! ```json
 //! {"textures": [...], "materials": {"gold": {material}, "paint": {material}}}
@@ -186,6 +187,56 @@ pub fn material_names(text: &[u8]) -> Result<Vec<String>, Error> {
     Ok(materials_of(&l, &doc)?.keys().cloned().collect())
 }
 
+/// The `"textures"` array of a library document `{"textures": [...], "materials": {...}}`: the
+/// image paths in file order (texture id N is entry N - 1), empty when the key is absent. The
+/// document's top level is checked as for `material_names` (the materials are not parsed);
+/// each entry must be a string without a NUL character (the list goes to C as C strings).
+pub fn texture_list(text: &[u8]) -> Result<Vec<String>, Error> {
+    let doc = parse(text)?;
+    let l = Loader { text };
+    let top = library_of(&l, &doc)?;
+    let Some(list) = top.get("textures") else {
+        return Ok(Vec::new());
+    };
+    let at = |i: usize| [Seg::Key("textures".into()), Seg::Index(i)];
+    let schema = |path: &[Seg], message: String| {
+        l.err(
+            LayeredStatus::JsonSchema,
+            -1,
+            Some("textures"),
+            path,
+            false,
+            message,
+        )
+    };
+    let Value::Array(list) = list else {
+        return Err(schema(
+            &[Seg::Key("textures".into())],
+            format!(
+                "\"textures\" must be an array of image paths, found {}",
+                type_name(list)
+            ),
+        ));
+    };
+    list.iter()
+        .enumerate()
+        .map(|(i, v)| match v {
+            Value::String(p) if p.contains('\0') => Err(schema(
+                &at(i),
+                format!("\"textures\"[{i}] contains a NUL character (not a C string)"),
+            )),
+            Value::String(p) => Ok(p.clone()),
+            _ => Err(schema(
+                &at(i),
+                format!(
+                    "\"textures\"[{i}] must be a string (an image path), found {}",
+                    type_name(v)
+                ),
+            )),
+        })
+        .collect()
+}
+
 fn name_list(names: &[&str]) -> String {
     if names.is_empty() {
         return "no materials".into();
@@ -270,8 +321,8 @@ fn known_key(key: &str) -> Option<&'static str> {
         .copied()
 }
 
-/// The `materials` object of a library document, after checking its top-level keys.
-fn materials_of<'v>(l: &Loader, doc: &'v Value) -> Result<&'v Map<String, Value>, Error> {
+/// The top level of a library document: an object with only the library's keys.
+fn library_of<'v>(l: &Loader, doc: &'v Value) -> Result<&'v Map<String, Value>, Error> {
     let Value::Object(top) = doc else {
         return Err(l.err(
             LayeredStatus::JsonSchema,
@@ -286,7 +337,12 @@ fn materials_of<'v>(l: &Loader, doc: &'v Value) -> Result<&'v Map<String, Value>
         ));
     };
     l.check_keys(top, LIBRARY_KEYS, -1, &[], "the document")?;
-    match top.get("materials") {
+    Ok(top)
+}
+
+/// The `materials` object of a library document, after checking its top-level keys.
+fn materials_of<'v>(l: &Loader, doc: &'v Value) -> Result<&'v Map<String, Value>, Error> {
+    match library_of(l, doc)?.get("materials") {
         Some(Value::Object(m)) => Ok(m),
         Some(v) => Err(l.err(
             LayeredStatus::JsonSchema,

@@ -65,6 +65,8 @@ const FIELDS: &[(&str, &CStr)] = &[
     ("out", c"out"),
     ("stats", c"stats"),
     ("row_status", c"row_status"),
+    // The buffer argument of the JSON list calls.
+    ("cap", c"cap"),
 ];
 
 /// Static C string for a field name used in an `Error` (NULL if unknown).

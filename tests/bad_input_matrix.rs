@@ -1065,6 +1065,30 @@ fn every_pointer_argument_null() {
                     layered_json_material_names(lp, ll, bp, 64, cp, std::ptr::null_mut())
                 }),
             ),
+            (
+                "json_textures",
+                "json",
+                S::NullPointer,
+                Box::new(move || layered_json_textures(std::ptr::null(), ll, bp, 64, cp, ep)),
+            ),
+            (
+                "json_textures",
+                "buf",
+                S::NullPointer,
+                Box::new(move || layered_json_textures(lp, ll, std::ptr::null_mut(), 64, cp, ep)),
+            ),
+            (
+                "json_textures",
+                "count",
+                S::NullPointer,
+                Box::new(move || layered_json_textures(lp, ll, bp, 64, std::ptr::null_mut(), ep)),
+            ),
+            (
+                "json_textures",
+                "error",
+                S::Ok,
+                Box::new(move || layered_json_textures(lp, ll, bp, 64, cp, std::ptr::null_mut())),
+            ),
         ]
     };
     for (call, arg, status, f) in &rows {
@@ -1073,5 +1097,5 @@ fn every_pointer_argument_null() {
     // NULL-tolerant entry points.
     unsafe { layered_material_init(std::ptr::null_mut()) };
     assert!(!layered_status_str(u32::MAX).is_null());
-    assert_eq!(rows.len(), 30);
+    assert_eq!(rows.len(), 34);
 }

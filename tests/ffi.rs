@@ -1892,6 +1892,17 @@ fn json_material_names_buffer() {
         assert_eq!(s, S::BufferTooSmall, "cap {cap}");
         assert_eq!(buf, [0x5A as c_char; 32], "cap {cap}: buffer written");
         assert_eq!(count, 0xDEAD, "cap {cap}: count written");
+        assert_eq!(
+            field(&e).as_deref(),
+            Some("cap"),
+            "cap {cap}: {}",
+            message(&e)
+        );
+        assert!(
+            message(&e).contains(&format!("need {needed} bytes")),
+            "{}",
+            message(&e)
+        );
     }
     let mut buf = [0x5A as c_char; 32];
     let mut count = 0u32;
@@ -1935,6 +1946,121 @@ fn json_material_names_buffer() {
         assert_eq!(s, status, "{:?}", String::from_utf8_lossy(text));
         assert_eq!(e.status, status as u32);
         assert_eq!((buf, count), ([0x5A as c_char; 32], 0xDEAD));
+    }
+}
+
+/// `layered_json_textures` as a C host calls it: NULL arguments, a short buffer, bad JSON and
+/// a bad list each fail with their named status and write nothing else; a good list comes back
+/// in file order.
+#[test]
+fn json_textures_buffer() {
+    let lib = br#"{"textures": ["wood.png", "maps/n.png"],
+  "materials": {"m": {"layers": [{"interface": "diffuse", "albedo": {"texture": 1}}]}}}"#;
+    let lp = lib.as_ptr() as *const c_char;
+    let needed = "wood.png\0maps/n.png\0".len();
+    let call = |text: &[u8], buf: *mut c_char, cap: usize, count: *mut u32, e| unsafe {
+        layered_json_textures(
+            text.as_ptr() as *const c_char,
+            text.len(),
+            buf,
+            cap,
+            count,
+            e,
+        )
+    };
+    // NULL arguments.
+    let mut buf = [0x5A as c_char; 32];
+    let mut count = 0xDEAD_u32;
+    let mut e = sent_error();
+    let bp = buf.as_mut_ptr();
+    let st = unsafe { layered_json_textures(null(), lib.len(), bp, 32, &mut count, &mut e) };
+    assert_eq!(st, S::NullPointer);
+    assert_eq!(
+        call(lib, null_mut(), 32, &mut count, &mut e),
+        S::NullPointer
+    );
+    assert_eq!(call(lib, bp, 32, null_mut(), &mut e), S::NullPointer);
+    assert_eq!((buf, count), ([0x5A as c_char; 32], 0xDEAD));
+    assert!(same_error(&e, &sent_error()));
+    // A short buffer: nothing written but the error, which names `cap` and the size needed.
+    for cap in [0usize, 1, 8, needed - 1] {
+        let mut buf = [0x5A as c_char; 32];
+        let mut count = 0xDEAD_u32;
+        let mut e = sent_error();
+        let st = call(lib, buf.as_mut_ptr(), cap, &mut count, &mut e);
+        assert_eq!(st, S::BufferTooSmall, "cap {cap}");
+        assert_eq!((buf, count), ([0x5A as c_char; 32], 0xDEAD), "cap {cap}");
+        assert_eq!(e.status, S::BufferTooSmall as u32);
+        assert_eq!((e.layer, field(&e).as_deref()), (-1, Some("cap")));
+        let msg = message(&e);
+        assert!(msg.contains(&format!("need {needed} bytes")), "{msg}");
+        let mut count = 0xDEAD_u32;
+        let st = call(lib, buf.as_mut_ptr(), cap, &mut count, null_mut());
+        assert_eq!(
+            (st, count),
+            (S::BufferTooSmall, 0xDEAD),
+            "cap {cap}, NULL error"
+        );
+    }
+    // The list, in file order, and nothing past it.
+    let mut buf = [0x5A as c_char; 32];
+    let mut count = 0u32;
+    assert_eq!(
+        call(lib, buf.as_mut_ptr(), needed, &mut count, null_mut()),
+        S::Ok
+    );
+    assert_eq!(count, 2);
+    let bytes: Vec<u8> = buf.iter().map(|&c| c as u8).collect();
+    assert_eq!(&bytes[..needed], b"wood.png\0maps/n.png\0");
+    assert!(
+        bytes[needed..].iter().all(|&b| b == 0x5A),
+        "wrote past the list"
+    );
+    // No "textures": an empty list (count 0, buffer untouched).
+    let mut e = sent_error();
+    let st = call(
+        LIBRARY_JSON.as_bytes(),
+        buf.as_mut_ptr(),
+        0,
+        &mut count,
+        &mut e,
+    );
+    assert_eq!((st, count), (S::Ok, 0));
+    assert!(same_error(&e, &sent_error()), "error written on success");
+    // Bad documents and bad lists: the JSON status, with line, column and field.
+    for (text, status, fld, line) in [
+        (&b"{"[..], S::JsonSyntax, None, 1),
+        (b"{\"layers\": []}", S::JsonSchema, None, 1),
+        (
+            b"{\"textures\": \"a.png\"}",
+            S::JsonSchema,
+            Some("textures"),
+            1,
+        ),
+        (
+            b"{\"materials\": {},\n\"textures\": [\"a\", null]}",
+            S::JsonSchema,
+            Some("textures"),
+            2,
+        ),
+        (
+            b"{\"textures\": [\"a\\u0000b\"]}",
+            S::JsonSchema,
+            Some("textures"),
+            1,
+        ),
+    ] {
+        let what = String::from_utf8_lossy(text);
+        let mut buf = [0x5A as c_char; 32];
+        let mut count = 0xDEAD_u32;
+        let mut e = sent_error();
+        let st = call(text, buf.as_mut_ptr(), 32, &mut count, &mut e);
+        assert_eq!(st, status, "{what}");
+        assert_eq!(e.status, status as u32, "{what}");
+        assert_eq!(field(&e).as_deref(), fld, "{what}: {}", message(&e));
+        assert_eq!(e.line, line, "{what}: {}", message(&e));
+        assert!(e.column > 0, "{what}: {}", message(&e));
+        assert_eq!((buf, count), ([0x5A as c_char; 32], 0xDEAD), "{what}");
     }
 }
 

@@ -2,7 +2,7 @@
 
 use std::ffi::{c_char, CStr};
 
-use layered::json::{material_from_json, material_names};
+use layered::json::{material_from_json, material_names, texture_list};
 use layered::*;
 
 fn load(text: &str) -> Result<LayeredMaterial, Error> {
@@ -1003,4 +1003,51 @@ fn c_entry_points() {
         )
     };
     assert_eq!(s, LayeredStatus::BufferTooSmall);
+}
+
+/// The `"textures"` list of a library: the paths as written (escapes decoded), in file order;
+/// empty without the key; a list that is not an array of strings is named at its place.
+#[test]
+fn texture_list_of_a_library() {
+    let lib = r#"{"textures": ["wood.png", "sub/b\u00e9ton.jpg", "wood.png", ""],
+                  "materials": {"m": {"layers": [{"interface": "null"}]}}}"#;
+    let list = texture_list(lib.as_bytes()).unwrap();
+    assert_eq!(list, ["wood.png", "sub/b\u{e9}ton.jpg", "wood.png", ""]);
+    assert!(texture_list(br#"{"materials": {}}"#).unwrap().is_empty());
+    assert!(texture_list(br#"{"textures": []}"#).unwrap().is_empty());
+    let cases = [
+        (
+            r#"{"textures": {"a": "x.png"}, "materials": {}}"#,
+            "{\"a\"",
+            "\"textures\" must be an array of image paths, found an object",
+        ),
+        (
+            "{\"materials\": {},\n \"textures\": [\"a.png\", 7]}",
+            "7]",
+            "\"textures\"[1] must be a string (an image path), found a number",
+        ),
+        (
+            r#"{"textures": ["a.png", "b\u0000.png"]}"#,
+            "\"b\\u0000",
+            "\"textures\"[1] contains a NUL character",
+        ),
+    ];
+    for (text, at, message) in cases {
+        let e = texture_list(text.as_bytes()).unwrap_err();
+        assert_err(&e, LayeredStatus::JsonSchema, -1, Some("textures"));
+        assert!(e.message.contains(message), "{e}");
+        assert_eq!((e.line, e.column), pos(text, at), "{e} in\n{text}");
+    }
+    // The document itself: as for the names.
+    let e = texture_list(b"[1]").unwrap_err();
+    assert_err(&e, LayeredStatus::JsonSchema, -1, None);
+    let e = texture_list(br#"{"textures": [], "texture": []}"#).unwrap_err();
+    assert!(e.message.contains("did you mean \"textures\""), "{e}");
+    let e = texture_list(b"{\"textures\": [\"a\",").unwrap_err();
+    assert_eq!(e.status, LayeredStatus::JsonSyntax, "{e}");
+    let e = texture_list(br#"{"textures": [], "textures": []}"#).unwrap_err();
+    assert!(e.message.contains("duplicate key \"textures\""), "{e}");
+    // A single material is not a library.
+    let e = texture_list(br#"{"layers": [{"interface": "null"}]}"#).unwrap_err();
+    assert!(e.message.contains("unknown key \"layers\""), "{e}");
 }

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 # The library release this package is written against (major, minor).
-ABI = (0, 2)
+ABI = (0, 3)
 
 _NAMES = {"linux": "liblayered.so", "darwin": "liblayered.dylib", "win32": "layered.dll"}
 LIB_NAME = _NAMES.get(sys.platform, "liblayered.so")

@@ -322,6 +322,37 @@ fn check_smoke(lines: &HashMap<String, Vec<Vec<String>>>) {
     );
     assert_eq!(e[2..], ["1", "albedo", "1"]);
     assert_eq!(one(lines, "error_null"), [s(LayeredStatus::NullPointer)]);
+    // The texture list of a JSON library, and its errors, as C sees them.
+    assert_eq!(
+        one(lines, "json_textures"),
+        [
+            s(LayeredStatus::Ok),
+            "2".into(),
+            "wood.png".into(),
+            "maps/n.png".into()
+        ]
+    );
+    assert_eq!(
+        one(lines, "json_textures_null"),
+        [s(LayeredStatus::NullPointer)]
+    );
+    let short = s(LayeredStatus::BufferTooSmall);
+    assert_eq!(
+        one(lines, "json_textures_short"),
+        [short.clone(), short, "-1".into(), "cap".into(), "1".into()]
+    );
+    let schema = s(LayeredStatus::JsonSchema);
+    assert_eq!(
+        one(lines, "json_textures_bad"),
+        [
+            schema.clone(),
+            schema,
+            "-1".into(),
+            "textures".into(),
+            "1".into()
+        ]
+    );
+    assert_eq!(one(lines, "json_textures_bad_at"), ["2", "24"]);
     let e = floats(&one(lines, "error_direction")[1..]);
     assert_eq!(
         one(lines, "error_direction")[0],

@@ -656,7 +656,7 @@ fn malformed_cases() -> Vec<Case> {
             "cannot load",
         ),
     ];
-    let json_cases: [(&str, &str, &str); 9] = [
+    let json_cases: [(&str, &str, &str); 13] = [
         ("json unknown material", r#"{"materials": {"m": {"layers": [{"interface": "diffuse", "albedo": 0.5}]}, "ghost": {"layers": [{"interface": "diffuse", "albedo": 0.5}]}}}"#, "unknown material name 'ghost'"),
         ("json truncated", r#"{"materials": {"m": {"layers": [{"interface": "diffuse", "#, "s.json:1:"),
         ("json nan", "{\"materials\": {\"m\": {\"layers\": [\n{\"interface\": \"diffuse\", \"albedo\": NaN}]}}}", "s.json:2:"),
@@ -666,6 +666,10 @@ fn malformed_cases() -> Vec<Case> {
         ("json missing texture", r#"{"textures": ["gone.png"], "materials": {"m": {"layers": [{"interface": "diffuse", "albedo": {"texture": 1}}]}}}"#, "gone.png"),
         ("json duplicate key", r#"{"materials": {"m": {"layers": [{"interface": "diffuse", "albedo": 0.5, "albedo": 0.5}]}}}"#, "duplicate key \"albedo\""),
         ("json not json", "this is not json", "s.json:1:"),
+        ("json textures not an array", "{\"materials\": {},\n\"textures\": \"a.png\"}", "s.json:2:13: field 'textures': \"textures\" must be an array of image paths"),
+        ("json texture not a string", r#"{"textures": ["a.png", 3], "materials": {}}"#, "\"textures\"[1] must be a string (an image path)"),
+        ("json texture listed twice", r#"{"textures": ["a.png", "a.png"], "materials": {}}"#, "textures[1] ('a.png') is listed twice"),
+        ("json textures typo", r#"{"texture": ["a.png"], "materials": {}}"#, "did you mean \"textures\""),
     ];
     for (name, json, expect) in json_cases {
         v.push((

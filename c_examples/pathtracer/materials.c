@@ -1,10 +1,11 @@
 /* Materials and textures.
  *
- * - The JSON material file maps MTL material names to layered stacks. The stacks are parsed by
- *   liblayered (`layered_material_from_json`); its top-level "textures" array (image paths
- *   relative to the JSON file; `{"texture": N}` in a stack names entry N counting from 1, as
- *   library texture ids start at 1) is read here, since the library leaves textures to the host.
- *   Scene texture i (0-based) is library texture id i + 1 everywhere.
+ * - The JSON material file maps MTL material names to layered stacks. liblayered reads all of
+ *   it: the names (`layered_json_material_names`), the stacks (`layered_material_from_json`) and
+ *   the top-level "textures" array (`layered_json_textures`: image paths relative to the JSON
+ *   file; `{"texture": N}` in a stack names entry N counting from 1, as library texture ids
+ *   start at 1). The images themselves are the host's: scene texture i (0-based) is library
+ *   texture id i + 1 everywhere.
  * - Materials the JSON does not list fall back to their MTL `Kd` (or `map_Kd`) as a one-layer
  *   diffuse stack, with `norm`/`map_Bump` as its normal map. Names in the JSON that the MTL does
  *   not define are an error.
@@ -37,165 +38,56 @@ static void json_error(char *err, size_t errlen, const char *json_path, const ch
         snprintf(err, errlen, "%s: %s%s (%s)", json_path, where, msg, layered_status_str(st));
 }
 
-/* ---- a minimal JSON reader, only to pull the top-level "textures" array of strings ---------- */
+/* One of the library's JSON list calls (material names, texture paths): `*count` NUL-terminated
+ * strings one after another in a malloc'd buffer, or NULL with `err`. A JSON string is never
+ * shorter than its text without the quotes, so `len + 1` bytes always hold the list. */
+typedef LayeredStatus (*JsonListFn)(const char *json, size_t len, char *buf, size_t cap,
+                                    uint32_t *count, LayeredError *error);
 
-typedef struct {
-    const char *p, *end;
-    int depth;
-    int ok;
-} Json;
-
-static void js_ws(Json *j) {
-    while (j->p < j->end && (*j->p == ' ' || *j->p == '\t' || *j->p == '\n' || *j->p == '\r'))
-        j->p++;
-}
-
-/* Parses a string into `out` (NUL-terminated, truncated to cap) if out != NULL. */
-static int js_string(Json *j, char *out, size_t cap) {
-    size_t n = 0;
-    if (j->p >= j->end || *j->p != '"') return 0;
-    j->p++;
-    while (j->p < j->end && *j->p != '"') {
-        unsigned c = (unsigned char)*j->p++;
-        if (c == '\\') {
-            if (j->p >= j->end) return 0;
-            char e = *j->p++;
-            switch (e) {
-            case 'n': c = '\n'; break;
-            case 't': c = '\t'; break;
-            case 'r': c = '\r'; break;
-            case 'b': c = '\b'; break;
-            case 'f': c = '\f'; break;
-            case 'u':
-                if (j->end - j->p < 4) return 0;
-                c = '?'; /* non-ASCII escapes in paths are not supported */
-                j->p += 4;
-                break;
-            default: c = (unsigned char)e; break;
-            }
-        }
-        if (out && n + 1 < cap) out[n++] = (char)c;
+static char *json_list(JsonListFn list, const char *text, size_t len, const char *json_path,
+                       uint32_t *count, char *err, size_t errlen) {
+    char *buf = malloc(len + 1);
+    if (!buf) {
+        snprintf(err, errlen, "out of memory");
+        return NULL;
     }
-    if (j->p >= j->end) return 0;
-    j->p++;
-    if (out && cap) out[n] = '\0';
-    return 1;
-}
-
-static int js_skip(Json *j) {
-    js_ws(j);
-    if (j->p >= j->end || ++j->depth > 100) return 0;
-    int ok = 1;
-    char c = *j->p;
-    if (c == '"') {
-        ok = js_string(j, NULL, 0);
-    } else if (c == '{' || c == '[') {
-        char close = c == '{' ? '}' : ']';
-        j->p++;
-        js_ws(j);
-        if (j->p < j->end && *j->p == close) {
-            j->p++;
-        } else {
-            for (;;) {
-                if (c == '{') {
-                    js_ws(j);
-                    if (!js_string(j, NULL, 0)) return 0;
-                    js_ws(j);
-                    if (j->p >= j->end || *j->p++ != ':') return 0;
-                }
-                if (!js_skip(j)) return 0;
-                js_ws(j);
-                if (j->p >= j->end) return 0;
-                if (*j->p == ',') {
-                    j->p++;
-                    continue;
-                }
-                if (*j->p++ != close) return 0;
-                break;
-            }
-        }
-    } else {
-        while (j->p < j->end && !strchr(",]} \t\r\n", *j->p)) j->p++;
+    LayeredError e;
+    memset(&e, 0, sizeof e);
+    LayeredStatus st = list(text, len, buf, len + 1, count, &e);
+    if (st != LAYERED_STATUS_OK) {
+        json_error(err, errlen, json_path, NULL, st, &e);
+        free(buf);
+        return NULL;
     }
-    j->depth--;
-    return ok;
+    return buf;
 }
 
-/* Appends the entries of the top-level "textures" array to the scene's textures (so JSON
- * texture N is scene texture N - 1). Returns the count, or -1 with `err`. */
+/* Appends the entries of the file's "textures" array to the scene's textures (so JSON texture
+ * N is scene texture N - 1). Two entries naming one image would shift every later id, so they
+ * are refused. Returns the count, or -1 with `err`. */
 static int json_textures(Scene *s, const char *text, size_t len, const char *json_path,
                          char *err, size_t errlen) {
-    Json j = {text, text + len, 0, 1};
-    char *dir = dir_of(json_path);
-    int count = 0;
-    js_ws(&j);
-    if (j.p >= j.end || *j.p != '{') goto bad;
-    j.p++;
-    js_ws(&j);
-    if (j.p < j.end && *j.p == '}') goto done;
-    for (;;) {
-        char key[64];
-        js_ws(&j);
-        if (!js_string(&j, key, sizeof key)) goto bad;
-        js_ws(&j);
-        if (j.p >= j.end || *j.p++ != ':') goto bad;
-        js_ws(&j);
-        if (strcmp(key, "textures") == 0) {
-            if (j.p >= j.end || *j.p++ != '[') {
-                snprintf(err, errlen, "%s: \"textures\" must be an array of image paths", json_path);
-                free(dir);
-                return -1;
-            }
-            js_ws(&j);
-            if (j.p < j.end && *j.p == ']') {
-                j.p++;
-            } else {
-                for (;;) {
-                    char file[1024], origin[1200];
-                    js_ws(&j);
-                    if (!js_string(&j, file, sizeof file)) {
-                        snprintf(err, errlen, "%s: \"textures\"[%d] must be a string (an image path)",
-                                 json_path, count);
-                        free(dir);
-                        return -1;
-                    }
-                    snprintf(origin, sizeof origin, "%s: textures[%d]", json_path, count);
-                    if (scene_add_texture(s, dir, file, origin, err, errlen) != count) {
-                        snprintf(err, errlen, "%s: textures[%d] ('%s') is listed twice", json_path,
-                                 count, file);
-                        free(dir);
-                        return -1;
-                    }
-                    count++;
-                    js_ws(&j);
-                    if (j.p >= j.end) goto bad;
-                    if (*j.p == ',') {
-                        j.p++;
-                        continue;
-                    }
-                    if (*j.p++ != ']') goto bad;
-                    break;
-                }
-            }
-        } else if (!js_skip(&j)) {
-            goto bad;
-        }
-        js_ws(&j);
-        if (j.p >= j.end) goto bad;
-        if (*j.p == ',') {
-            j.p++;
-            continue;
-        }
-        if (*j.p++ != '}') goto bad;
-        break;
+    uint32_t count = 0;
+    char *paths = json_list(layered_json_textures, text, len, json_path, &count, err, errlen);
+    char *dir = paths ? dir_of(json_path) : NULL;
+    int rc = paths ? (int)count : -1;
+    if (paths && !dir) {
+        snprintf(err, errlen, "out of memory");
+        rc = -1;
     }
-done:
+    const char *file = paths;
+    for (uint32_t i = 0; rc >= 0 && i < count; i++, file += strlen(file) + 1) {
+        char origin[1200];
+        snprintf(origin, sizeof origin, "%s: textures[%u]", json_path, (unsigned)i);
+        int id = scene_add_texture(s, dir, file, origin, err, errlen);
+        if (id >= 0 && id != (int)i)
+            snprintf(err, errlen, "%s: textures[%u] ('%s') is listed twice", json_path,
+                     (unsigned)i, file);
+        if (id != (int)i) rc = -1;
+    }
     free(dir);
-    return count;
-bad:
-    free(dir);
-    snprintf(err, errlen, "%s: malformed JSON near byte %ld", json_path, (long)(j.p - text));
-    return -1;
+    free(paths);
+    return rc;
 }
 
 /* ---- materials ------------------------------------------------------------------------------ */
@@ -283,29 +175,9 @@ int scene_load_materials(Scene *s, const char *json_path, int lambert_only, char
         char *names = NULL;
         uint32_t count = 0;
         if (rc == 0) {
-            size_t cap = 4096;
-            for (;;) {
-                LayeredError e;
-                memset(&e, 0, sizeof e);
-                names = malloc(cap);
-                if (!names) {
-                    snprintf(err, errlen, "out of memory");
-                    rc = -1;
-                    break;
-                }
-                LayeredStatus st = layered_json_material_names(text, len, names, cap, &count, &e);
-                if (st == LAYERED_STATUS_BUFFER_TOO_SMALL && cap < (1u << 26)) {
-                    free(names);
-                    names = NULL;
-                    cap *= 4;
-                    continue;
-                }
-                if (st != LAYERED_STATUS_OK) {
-                    json_error(err, errlen, json_path, NULL, st, &e);
-                    rc = -1;
-                }
-                break;
-            }
+            names = json_list(layered_json_material_names, text, len, json_path, &count, err,
+                              errlen);
+            if (!names) rc = -1;
         }
         if (rc == 0) {
             char unknown[512] = "";

@@ -14,7 +14,7 @@
 
 #include "pt.h"
 
-/* ---- util ----------------------------------------------------------------------------------- */
+/* ---- file and path helpers (declared in pt.h, used by every file) ------------------------ */
 
 char *pt_strdup(const char *s) {
     size_t n = strlen(s) + 1;

@@ -117,8 +117,16 @@ typedef struct {
 /* obj.c: parses an OBJ and the MTL files it names. 0 on success; otherwise writes `err`. */
 int scene_load_obj(Scene *s, const char *path, char *err, size_t errlen);
 void scene_free(Scene *s);
+/* The index of texture `dir` + `file` (an existing one if that path is already listed), or -1
+ * with `err`. */
 int scene_add_texture(Scene *s, const char *dir, const char *file, const char *origin, char *err,
                       size_t errlen);
+
+/* obj.c, file and path helpers the other files share. */
+char *pt_strdup(const char *s);
+char *read_file(const char *path, size_t *len, char *err, size_t errlen);
+char *dir_of(const char *path); /* "a/b/c.obj" -> "a/b/" ; "c.obj" -> "" */
+char *join_path(const char *dir, const char *file);
 
 /* materials.c: JSON stacks through liblayered, Kd fallbacks, texture loading, emitters. */
 int scene_load_materials(Scene *s, const char *json_path, int lambert_only, char *err,
@@ -159,11 +167,5 @@ typedef struct {
 } RenderResult;
 
 int render(const Scene *s, const Options *o, RenderResult *r, char *err, size_t errlen);
-
-/* util */
-char *pt_strdup(const char *s);
-char *read_file(const char *path, size_t *len, char *err, size_t errlen);
-char *dir_of(const char *path); /* "a/b/c.obj" -> "a/b/" ; "c.obj" -> "" */
-char *join_path(const char *dir, const char *file);
 
 #endif

@@ -176,6 +176,32 @@ int main(void) {
         printf("error_direction %u %.9g %.9g %.9g\n", status, f[0], f[1], f[2]);
     }
 
+    /* A JSON library's texture list: the paths, then NULL, short-buffer and bad-JSON errors. */
+    {
+        static const char lib[] = "{\"textures\": [\"wood.png\", \"maps/n.png\"],\n"
+                                  " \"materials\": {}}";
+        static const char bad_list[] = "{\"materials\": {},\n \"textures\": [\"a.png\", 7]}";
+        char buf[64];
+        uint32_t count = 99;
+        const char *p = buf;
+        uint32_t i;
+        status = (unsigned)layered_json_textures(lib, strlen(lib), buf, sizeof buf, &count, &error);
+        printf("json_textures %u %u", status, (unsigned)count);
+        for (i = 0; status == LAYERED_STATUS_OK && i < count; i++, p += strlen(p) + 1)
+            printf(" %s", p);
+        printf("\n");
+        status = (unsigned)layered_json_textures(lib, strlen(lib), NULL, sizeof buf, &count, &error);
+        printf("json_textures_null %u\n", status);
+        count = 99;
+        status = (unsigned)layered_json_textures(lib, strlen(lib), buf, 5, &count, &error);
+        print_error("json_textures_short", status, &error);
+        expect(count == 99, "count untouched on a short buffer");
+        status = (unsigned)layered_json_textures(bad_list, strlen(bad_list), buf, sizeof buf,
+                                                 &count, &error);
+        print_error("json_textures_bad", status, &error);
+        printf("json_textures_bad_at %u %u\n", (unsigned)error.line, (unsigned)error.column);
+    }
+
     printf("failures %d\n", failures);
     return failures == 0 ? 0 : 1;
 }

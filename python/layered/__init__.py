@@ -10,12 +10,12 @@ See `Material` for the conventions and `LayeredError` for failures."""
 from ._lib import (LIB_PATH, SAMPLE_CAP_HIT, SAMPLE_DELTA, SAMPLE_REFLECTION,
                    SAMPLE_TRANSMISSION, lib as _clib)
 from .errors import LayeredError
-from .material import Material, Samples, load, material_names
+from .material import Material, Samples, load, material_names, textures
 
 __version__ = "0.3.0"
 
-__all__ = ["Material", "Samples", "LayeredError", "load", "material_names", "batch_seed",
-           "library_version", "LIB_PATH", "SAMPLE_REFLECTION", "SAMPLE_TRANSMISSION",
+__all__ = ["Material", "Samples", "LayeredError", "load", "material_names", "textures",
+           "batch_seed", "library_version", "LIB_PATH", "SAMPLE_REFLECTION", "SAMPLE_TRANSMISSION",
            "SAMPLE_DELTA", "SAMPLE_CAP_HIT"]
 
 

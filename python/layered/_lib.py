@@ -62,6 +62,7 @@ def _load():
         "layered_validate": (u32, [p, p]),
         "layered_material_from_json": (u32, [C.c_char_p, size, C.c_char_p, p, p]),
         "layered_json_material_names": (u32, [C.c_char_p, size, p, size, p, p]),
+        "layered_json_textures": (u32, [C.c_char_p, size, p, size, p, p]),
         "layered_batch_seed": (u64, [u64, size]),
         "layered_eval_batch": (u32, [p, size, p, p, p, u64, u32, u32, p, p, p, p]),
         "layered_sample_batch": (u32, [p, size, p, p, u64, u32, p, p, p]),

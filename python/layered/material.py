@@ -246,16 +246,26 @@ def load(path, name=None):
         return Material.from_json(f.read(), name)
 
 
-def material_names(path_or_text):
-    """The names of the materials of a library document (a path, or its text as bytes)."""
+def _json_list(call, path_or_text):
+    """One of the library's JSON list calls on a path, or on a document's text as bytes."""
     if isinstance(path_or_text, bytes):
         text = path_or_text
     else:
         with open(path_or_text, "rb") as f:
             text = f.read()
+    # Decoded JSON strings are never longer than their quoted text: the buffer always suffices.
     cap = len(text) + 64
     buf, count, err = C.create_string_buffer(cap), C.c_uint32(), _lib.Error()
-    st = lib.layered_json_material_names(text, len(text), buf, cap, C.byref(count),
-                                         C.byref(err))
+    st = call(text, len(text), buf, cap, C.byref(count), C.byref(err))
     _check(st, err)
     return [s.decode() for s in buf.raw.split(b"\0")[:count.value]]
+
+
+def material_names(path_or_text):
+    """The names of the materials of a library document (a path, or its text as bytes)."""
+    return _json_list(lib.layered_json_material_names, path_or_text)
+
+
+def textures(path_or_text):
+    """The ``"textures"`` list of a library document (image paths; texture id N is entry N)."""
+    return _json_list(lib.layered_json_textures, path_or_text)

@@ -165,6 +165,16 @@ def test_library_file(tmp_path):
     assert layered.load(p, name="gold").num_layers == 1
 
 
+def test_texture_list(tmp_path):
+    p = tmp_path / "lib.json"
+    p.write_text('{"textures": ["wood.png", "maps/n.png"], "materials": {}}')
+    assert layered.textures(p) == ["wood.png", "maps/n.png"]
+    assert layered.textures(b'{"materials": {}}') == []
+    with pytest.raises(layered.LayeredError) as e:
+        layered.textures(b'{"textures": [1], "materials": {}}')
+    assert "must be a string" in str(e.value)
+
+
 def test_fork_after_threads():
     # A child forked after the parent used the worker threads must not wait on the parent's
     # threads, which do not exist in it.

@@ -22,36 +22,18 @@ use std::ffi::{c_void, CStr};
 use layered::ffi::*;
 use layered::*;
 
+mod common;
+use common::kit::*;
+
 type S = LayeredStatus;
 
-const SENTINEL: f32 = -12345.625;
 const WI: [f32; 3] = [0.3, -0.2, 0.9];
 const WO: [f32; 3] = [-0.4, 0.1, 0.8];
 /// Below the surface (transmission for transmissive stacks).
 const WT: [f32; 3] = [0.2, 0.3, -0.7];
 
 // ---------------------------------------------------------------------------------------------
-// Materials: each kind is tested in a stack where it is reached.
-
-fn material(layers: &[LayeredLayer]) -> LayeredMaterial {
-    let mut m = LayeredMaterial::new();
-    for l in layers {
-        assert!(m.push(*l));
-    }
-    m
-}
-
-fn gold() -> LayeredLayer {
-    LayeredLayer::conductor([0.18, 0.42, 1.37], [3.42, 2.35, 1.77], 0.25)
-}
-
-fn coat() -> LayeredLayer {
-    LayeredLayer::dielectric(1.5, 0.3)
-}
-
-fn medium() -> LayeredLayer {
-    LayeredLayer::medium(0.7, [0.5, 1.0, 2.0], [0.9, 0.7, 0.5], 0.3)
-}
+// Materials (the kit's layers): each kind is tested in a stack where it is reached.
 
 /// (kind, material, index of the layer under test). The dielectric sits alone too, so that
 /// its transmission is exercised.
@@ -65,21 +47,6 @@ fn host(kind: &str) -> (LayeredMaterial, usize) {
         ),
         "medium" => (material(&[coat(), medium(), gold()]), 1),
         _ => (material(&[coat(), medium(), coat()]), 0), // "material": exterior_ior
-    }
-}
-
-fn param_mut<'a>(l: &'a mut LayeredLayer, field: &str) -> &'a mut LayeredParam {
-    match field {
-        "ior" => &mut l.ior,
-        "eta" => &mut l.eta,
-        "k" => &mut l.k,
-        "alpha_u" => &mut l.alpha_u,
-        "alpha_v" => &mut l.alpha_v,
-        "albedo" => &mut l.albedo,
-        "thickness" => &mut l.thickness,
-        "sigma_t" => &mut l.sigma_t,
-        "g" => &mut l.g,
-        _ => unreachable!("{field}"),
     }
 }
 
@@ -106,117 +73,47 @@ fn attach(m: &mut LayeredMaterial, t: &Tex) {
 // ---------------------------------------------------------------------------------------------
 // Calls and checks
 
-fn sentinel_sample() -> LayeredSample {
-    LayeredSample {
-        wo: [SENTINEL; 3],
-        weight: [SENTINEL; 3],
-        pdf: SENTINEL,
-        flags: 0xDEAD_BEEF,
-    }
-}
-
-fn sentinel_stats() -> LayeredEvalStats {
-    LayeredEvalStats {
-        paths: 0xDEAD_BEEF,
-        vertices: 0xDEAD_BEEF,
-        cap_hits: 0xDEAD_BEEF,
-        std_error: [SENTINEL; 3],
-    }
-}
-
-fn bits(v: &[f32]) -> Vec<u32> {
-    v.iter().map(|x| x.to_bits()).collect()
-}
-
 /// Every hot call answers `status`; with an error status every output stays untouched.
 fn assert_calls(m: &LayeredMaterial, wi: [f32; 3], wo: [f32; 3], status: S, what: &str) {
-    unsafe {
-        let mut f = [SENTINEL; 3];
-        let st = layered_eval(
-            m,
-            std::ptr::null(),
-            wi.as_ptr(),
-            wo.as_ptr(),
-            1,
-            f.as_mut_ptr(),
-        );
-        assert_eq!(st, status, "{what}: eval");
-        let mut f4 = [SENTINEL; 3];
-        let mut stats = sentinel_stats();
-        let st = layered_eval_ex(
-            m,
-            std::ptr::null(),
-            wi.as_ptr(),
-            wo.as_ptr(),
-            1,
-            4,
-            f4.as_mut_ptr(),
-            &mut stats,
-        );
-        assert_eq!(st, status, "{what}: eval_ex");
-        let mut s = sentinel_sample();
-        let st = layered_sample(m, std::ptr::null(), wi.as_ptr(), 1, &mut s);
-        // sample reads no wo
-        let sample_status = if status == S::InvalidDirection && direction_ok(wi) {
-            S::Ok
-        } else {
-            status
-        };
-        assert_eq!(st, sample_status, "{what}: sample");
-        let mut pd = SENTINEL;
-        let st = layered_pdf(m, std::ptr::null(), wi.as_ptr(), wo.as_ptr(), 1, &mut pd);
-        assert_eq!(st, status, "{what}: pdf");
-        if status != S::Ok {
-            assert_eq!(bits(&f), bits(&[SENTINEL; 3]), "{what}: eval wrote f");
-            assert_eq!(bits(&f4), bits(&[SENTINEL; 3]), "{what}: eval_ex wrote f");
-            assert_eq!(stats.paths, 0xDEAD_BEEF, "{what}: eval_ex wrote stats");
-            assert_eq!(pd.to_bits(), SENTINEL.to_bits(), "{what}: pdf wrote");
-            if sample_status != S::Ok {
-                assert_eq!(s.flags, 0xDEAD_BEEF, "{what}: sample wrote");
-                assert_eq!(bits(&s.wo), bits(&[SENTINEL; 3]), "{what}: sample wrote");
-            }
-        } else {
-            let all = [f, f4, s.weight, [pd, s.pdf, stats.std_error[0]]];
-            assert!(
-                all.iter().flatten().all(|v| v.is_finite() && *v >= 0.0),
-                "{what}: non-finite or negative output {all:?}"
-            );
-        }
-    }
-}
-
-fn direction_ok(w: [f32; 3]) -> bool {
-    w.iter().all(|v| v.is_finite()) && w.iter().any(|v| *v != 0.0)
-}
-
-fn validate(m: &LayeredMaterial) -> (S, LayeredError) {
-    let mut e = LayeredError {
-        status: 0xDEAD_BEEF,
-        ..LayeredError::default()
+    let (st, f) = eval(m, None, wi, wo, 1);
+    assert_eq!(st, status, "{what}: eval");
+    let (st, f4, stats) = eval_ex(m, None, wi, wo, 1, 4);
+    assert_eq!(st, status, "{what}: eval_ex");
+    let (st, s) = sample(m, None, wi, 1);
+    // sample reads no wo
+    let sample_status = if status == S::InvalidDirection && direction_ok(wi) {
+        S::Ok
+    } else {
+        status
     };
-    let st = unsafe { layered_validate(m, &mut e) };
-    (st, e)
-}
-
-fn field_name(e: &LayeredError) -> Option<String> {
-    (!e.field.is_null()).then(|| {
-        unsafe { CStr::from_ptr(e.field) }
-            .to_string_lossy()
-            .into_owned()
-    })
+    assert_eq!(st, sample_status, "{what}: sample");
+    let (st, pd) = pdf(m, None, wi, wo, 1);
+    assert_eq!(st, status, "{what}: pdf");
+    if status != S::Ok {
+        assert_eq!(bits(&f), bits(&[SENTINEL; 3]), "{what}: eval wrote f");
+        assert_eq!(bits(&f4), bits(&[SENTINEL; 3]), "{what}: eval_ex wrote f");
+        assert_eq!(stats.paths, 0xDEAD_BEEF, "{what}: eval_ex wrote stats");
+        assert_eq!(pd.to_bits(), SENTINEL.to_bits(), "{what}: pdf wrote");
+        if sample_status != S::Ok {
+            assert_eq!(s.flags, 0xDEAD_BEEF, "{what}: sample wrote");
+            assert_eq!(bits(&s.wo), bits(&[SENTINEL; 3]), "{what}: sample wrote");
+        }
+    } else {
+        let all = [f, f4, s.weight, [pd, s.pdf, stats.std_error[0]]];
+        assert!(
+            all.iter().flatten().all(|v| v.is_finite() && *v >= 0.0),
+            "{what}: non-finite or negative output {all:?}"
+        );
+    }
 }
 
 /// Rejected with `status`, naming `layer` and `field`; the hot calls agree and write nothing.
-fn assert_rejected(m: &LayeredMaterial, status: S, layer: i32, field: &str, what: &str) {
+fn assert_rejected(m: &LayeredMaterial, status: S, layer: i32, fld: &str, what: &str) {
     let (st, e) = validate(m);
     assert_eq!(st, status, "{what}: validate");
     assert_eq!(e.status, status as u32, "{what}: error.status");
     assert_eq!(e.layer, layer, "{what}: error.layer");
-    assert_eq!(
-        field_name(&e).as_deref(),
-        Some(field),
-        "{what}: error.field"
-    );
+    assert_eq!(field(&e).as_deref(), Some(fld), "{what}: error.field");
     let msg = unsafe { CStr::from_ptr(e.message.as_ptr()) };
     assert!(!msg.to_bytes().is_empty(), "{what}: empty message");
     assert_eq!(
@@ -242,35 +139,20 @@ fn assert_ok(m: &LayeredMaterial, what: &str) {
 /// eval, eval_ex (3 paths), sample and pdf over seeds and direction pairs, as bits.
 fn fingerprint(m: &LayeredMaterial) -> Vec<u32> {
     let mut v = Vec::new();
-    let p = std::ptr::null();
     for seed in 0..24u64 {
         for (wi, wo) in [(WI, WO), (WI, WT), (WO, WI), ([-0.1, 0.2, -0.9], WO)] {
-            unsafe {
-                let mut f = [SENTINEL; 3];
-                v.push(layered_eval(m, p, wi.as_ptr(), wo.as_ptr(), seed, f.as_mut_ptr()) as u32);
-                v.extend(bits(&f));
-                let mut stats = sentinel_stats();
-                v.push(layered_eval_ex(
-                    m,
-                    p,
-                    wi.as_ptr(),
-                    wo.as_ptr(),
-                    seed,
-                    3,
-                    f.as_mut_ptr(),
-                    &mut stats,
-                ) as u32);
-                v.extend(bits(&f));
-                v.extend(bits(&stats.std_error));
-                let mut s = sentinel_sample();
-                v.push(layered_sample(m, p, wi.as_ptr(), seed, &mut s) as u32);
-                v.extend(bits(&s.wo));
-                v.extend(bits(&s.weight));
-                v.extend([s.pdf.to_bits(), s.flags]);
-                let mut pd = SENTINEL;
-                v.push(layered_pdf(m, p, wi.as_ptr(), wo.as_ptr(), seed, &mut pd) as u32);
-                v.push(pd.to_bits());
-            }
+            let (st, f) = eval(m, None, wi, wo, seed);
+            v.push(st as u32);
+            v.extend(bits(&f));
+            let (st, f, stats) = eval_ex(m, None, wi, wo, seed, 3);
+            v.push(st as u32);
+            v.extend(bits(&f));
+            v.extend(bits(&stats.std_error));
+            let (st, s) = sample(m, None, wi, seed);
+            v.push(st as u32);
+            v.extend(sample_bits(&s));
+            let (st, pd) = pdf(m, None, wi, wo, seed);
+            v.extend([st as u32, pd.to_bits()]);
         }
     }
     v

@@ -20,37 +20,16 @@ use layered::ffi::*;
 use layered::*;
 use rayon::prelude::*;
 
+mod common;
+use common::kit::*;
+
 type S = LayeredStatus;
 
 const WI: [f32; 3] = [0.3, -0.2, 0.9];
 const WO: [f32; 3] = [-0.4, 0.1, 0.8];
-/// Written into every output before a call; must survive a failing call.
-const SENT: f32 = -1234.5;
-const SENT_FIELD: &CStr = cstr(b"sentinel\0");
-
-/// A C string literal (written without `c"..."` so that plain `rustfmt` parses this file).
-const fn cstr(bytes: &'static [u8]) -> &'static CStr {
-    match CStr::from_bytes_with_nul(bytes) {
-        Ok(c) => c,
-        Err(_) => panic!("not a C string"),
-    }
-}
 
 // ---------------------------------------------------------------------------------------------
 // Materials
-
-fn material(layers: &[LayeredLayer]) -> LayeredMaterial {
-    let mut m = MaybeUninit::<LayeredMaterial>::uninit();
-    // SAFETY: init writes the whole struct.
-    let mut m = unsafe {
-        layered_material_init(m.as_mut_ptr());
-        m.assume_init()
-    };
-    for l in layers {
-        assert!(m.push(*l));
-    }
-    m
-}
 
 /// Smooth-ish dielectric coat over a coloured Lambertian base.
 fn coated_diffuse() -> LayeredMaterial {
@@ -58,10 +37,6 @@ fn coated_diffuse() -> LayeredMaterial {
         LayeredLayer::dielectric(1.5, 0.2),
         LayeredLayer::diffuse([0.8, 0.6, 0.4]),
     ])
-}
-
-fn medium_a() -> LayeredLayer {
-    LayeredLayer::medium(0.5, [1.0, 2.0, 3.0], [0.9, 0.8, 0.7], 0.3)
 }
 
 fn medium_b() -> LayeredLayer {
@@ -72,36 +47,17 @@ fn medium_b() -> LayeredLayer {
 fn five(base: LayeredLayer) -> LayeredMaterial {
     material(&[
         LayeredLayer::dielectric(1.5, 0.1),
-        medium_a(),
+        medium(),
         LayeredLayer::dielectric(1.33, 0.3),
         medium_b(),
         base,
     ])
 }
 
-fn gold() -> LayeredLayer {
-    LayeredLayer::conductor([0.143, 0.374, 1.442], [3.983, 2.385, 1.603], 0.2)
-}
-
 fn textured(texture: i32) -> LayeredParam {
     LayeredParam {
         value: [f32::NAN; 3],
         texture,
-    }
-}
-
-fn param_mut<'a>(l: &'a mut LayeredLayer, field: &str) -> &'a mut LayeredParam {
-    match field {
-        "ior" => &mut l.ior,
-        "eta" => &mut l.eta,
-        "k" => &mut l.k,
-        "alpha_u" => &mut l.alpha_u,
-        "alpha_v" => &mut l.alpha_v,
-        "albedo" => &mut l.albedo,
-        "thickness" => &mut l.thickness,
-        "sigma_t" => &mut l.sigma_t,
-        "g" => &mut l.g,
-        _ => panic!("no field {field}"),
     }
 }
 
@@ -170,143 +126,14 @@ unsafe extern "C" fn tex_fn(user: *mut c_void, q: *const LayeredTextureQuery, ou
 }
 
 // ---------------------------------------------------------------------------------------------
-// Call wrappers with sentinels
+// Checks on top of the kit's sentinel-filled calls
 
-fn sent_sample() -> LayeredSample {
-    LayeredSample {
-        wo: [SENT; 3],
-        weight: [SENT; 3],
-        pdf: SENT,
-        flags: 0xDEAD_BEEF,
-    }
-}
-
-fn sent_stats() -> LayeredEvalStats {
-    LayeredEvalStats {
-        paths: 0xDEAD_BEEF,
-        vertices: 0x0123_4567_89AB_CDEF,
-        cap_hits: 0xCAFE_F00D,
-        std_error: [SENT; 3],
-    }
-}
-
-fn sent_error() -> LayeredError {
-    LayeredError {
-        status: 0xDEAD_BEEF,
-        layer: 0x7777_7777,
-        field: SENT_FIELD.as_ptr(),
-        line: 0xAAAA,
-        column: 0xBBBB,
-        message: [0x5A; 256],
-    }
-}
-
-fn same_error(a: &LayeredError, b: &LayeredError) -> bool {
-    a.status == b.status
-        && a.layer == b.layer
-        && a.field == b.field
-        && a.line == b.line
-        && a.column == b.column
-        && a.message == b.message
-}
-
-fn bits(v: &[f32]) -> Vec<u32> {
-    v.iter().map(|x| x.to_bits()).collect()
-}
-
-fn sample_bits(s: &LayeredSample) -> Vec<u32> {
-    let mut v = bits(&s.wo);
-    v.extend(bits(&s.weight));
-    v.push(s.pdf.to_bits());
-    v.push(s.flags);
-    v
-}
-
-fn message(e: &LayeredError) -> String {
-    let text = e.message_cstr().expect("message not NUL-terminated");
-    text.to_str().expect("message not UTF-8").to_owned()
-}
-
-fn field(e: &LayeredError) -> Option<String> {
-    (!e.field.is_null()).then(|| {
-        // SAFETY: the library writes static NUL-terminated strings or NULL.
-        unsafe { CStr::from_ptr(e.field) }
-            .to_str()
-            .unwrap()
-            .to_owned()
-    })
-}
-
+/// `validate`, checked to answer the same without an error struct.
 fn validate(m: &LayeredMaterial) -> (S, LayeredError) {
-    let mut e = sent_error();
-    let s = unsafe { layered_validate(m, &mut e) };
+    let (s, e) = common::kit::validate(m);
     let s_null = unsafe { layered_validate(m, null_mut()) };
     assert_eq!(s, s_null, "validate with and without an error struct");
     (s, e)
-}
-
-fn eval(
-    m: &LayeredMaterial,
-    p: Option<&LayeredShadingPoint>,
-    wi: [f32; 3],
-    wo: [f32; 3],
-    seed: u64,
-) -> (S, [f32; 3]) {
-    let mut f = [SENT; 3];
-    let p = p.map_or(null(), |p| p as *const _);
-    let s = unsafe { layered_eval(m, p, wi.as_ptr(), wo.as_ptr(), seed, f.as_mut_ptr()) };
-    (s, f)
-}
-
-fn eval_ex(
-    m: &LayeredMaterial,
-    p: Option<&LayeredShadingPoint>,
-    wi: [f32; 3],
-    wo: [f32; 3],
-    seed: u64,
-    samples: u32,
-) -> (S, [f32; 3], LayeredEvalStats) {
-    let mut f = [SENT; 3];
-    let mut st = sent_stats();
-    let p = p.map_or(null(), |p| p as *const _);
-    let s = unsafe {
-        layered_eval_ex(
-            m,
-            p,
-            wi.as_ptr(),
-            wo.as_ptr(),
-            seed,
-            samples,
-            f.as_mut_ptr(),
-            &mut st,
-        )
-    };
-    (s, f, st)
-}
-
-fn sample(
-    m: &LayeredMaterial,
-    p: Option<&LayeredShadingPoint>,
-    wi: [f32; 3],
-    seed: u64,
-) -> (S, LayeredSample) {
-    let mut out = sent_sample();
-    let p = p.map_or(null(), |p| p as *const _);
-    let s = unsafe { layered_sample(m, p, wi.as_ptr(), seed, &mut out) };
-    (s, out)
-}
-
-fn pdf(
-    m: &LayeredMaterial,
-    p: Option<&LayeredShadingPoint>,
-    wi: [f32; 3],
-    wo: [f32; 3],
-    seed: u64,
-) -> (S, f32) {
-    let mut out = SENT;
-    let p = p.map_or(null(), |p| p as *const _);
-    let s = unsafe { layered_pdf(m, p, wi.as_ptr(), wo.as_ptr(), seed, &mut out) };
-    (s, out)
 }
 
 /// eval, eval_ex, sample and pdf all fail with `status` and leave their outputs untouched.
@@ -322,29 +149,29 @@ fn assert_calls_fail(
     assert_eq!(s, status, "eval: {what}");
     assert_eq!(
         bits(&f),
-        bits(&[SENT; 3]),
+        bits(&[SENTINEL; 3]),
         "eval wrote its output on error: {what}"
     );
     let (s, f, st) = eval_ex(m, p, wi, wo, 7, 4);
     assert_eq!(s, status, "eval_ex: {what}");
     assert_eq!(
         bits(&f),
-        bits(&[SENT; 3]),
+        bits(&[SENTINEL; 3]),
         "eval_ex wrote f on error: {what}"
     );
-    assert_eq!(st, sent_stats(), "eval_ex wrote stats on error: {what}");
+    assert_eq!(st, sentinel_stats(), "eval_ex wrote stats on error: {what}");
     let (s, out) = sample(m, p, wi, 7);
     assert_eq!(s, status, "sample: {what}");
     assert_eq!(
         out,
-        sent_sample(),
+        sentinel_sample(),
         "sample wrote its output on error: {what}"
     );
     let (s, out) = pdf(m, p, wi, wo, 7);
     assert_eq!(s, status, "pdf: {what}");
     assert_eq!(
         out.to_bits(),
-        SENT.to_bits(),
+        SENTINEL.to_bits(),
         "pdf wrote its output on error: {what}"
     );
 }
@@ -385,15 +212,9 @@ fn assert_valid(m: &LayeredMaterial, what: &str) {
     let (s, e) = validate(m);
     assert_eq!(s, S::Ok, "validate: {what}: {}", message(&e));
     assert!(
-        same_error(&e, &sent_error()),
+        same_error(&e, &sentinel_error()),
         "validate wrote the error struct on success: {what}"
     );
-}
-
-fn assert_finite_nonneg(v: &[f32], what: &str) {
-    for &x in v {
-        assert!(x.is_finite() && x >= 0.0, "{what}: {v:?}");
-    }
 }
 
 /// All hot calls succeed with finite, non-negative outputs.
@@ -510,12 +331,12 @@ fn null_pointers_per_argument() {
     let (wi, wo) = (WI, WO);
     unsafe {
         assert_eq!(layered_validate(null(), null_mut()), S::NullPointer);
-        let mut e = sent_error();
+        let mut e = sentinel_error();
         assert_eq!(layered_validate(null(), &mut e), S::NullPointer);
-        assert!(same_error(&e, &sent_error()));
+        assert!(same_error(&e, &sentinel_error()));
 
         // eval: material, wi, wo, out_f.
-        let mut f = [SENT; 3];
+        let mut f = [SENTINEL; 3];
         assert_eq!(
             layered_eval(null(), &p, wi.as_ptr(), wo.as_ptr(), 1, f.as_mut_ptr()),
             S::NullPointer
@@ -532,7 +353,7 @@ fn null_pointers_per_argument() {
             layered_eval(&m, &p, wi.as_ptr(), wo.as_ptr(), 1, null_mut()),
             S::NullPointer
         );
-        assert_eq!(bits(&f), bits(&[SENT; 3]));
+        assert_eq!(bits(&f), bits(&[SENTINEL; 3]));
         // The point may be NULL.
         assert_eq!(
             layered_eval(&m, null(), wi.as_ptr(), wo.as_ptr(), 1, f.as_mut_ptr()),
@@ -541,8 +362,8 @@ fn null_pointers_per_argument() {
         assert_finite_nonneg(&f, "eval with NULL point");
 
         // eval_ex: the same, and NULL stats are allowed.
-        let mut f = [SENT; 3];
-        let mut st = sent_stats();
+        let mut f = [SENTINEL; 3];
+        let mut st = sentinel_stats();
         let fp = f.as_mut_ptr();
         assert_eq!(
             layered_eval_ex(null(), &p, wi.as_ptr(), wo.as_ptr(), 1, 4, fp, &mut st),
@@ -565,8 +386,8 @@ fn null_pointers_per_argument() {
             layered_eval_ex(&m, &p, wi.as_ptr(), wo.as_ptr(), 1, 0, null_mut(), &mut st),
             S::NullPointer
         );
-        assert_eq!(bits(&f), bits(&[SENT; 3]));
-        assert_eq!(st, sent_stats());
+        assert_eq!(bits(&f), bits(&[SENTINEL; 3]));
+        assert_eq!(st, sentinel_stats());
         assert_eq!(
             layered_eval_ex(&m, null(), wi.as_ptr(), wo.as_ptr(), 1, 4, fp, null_mut()),
             S::Ok
@@ -574,7 +395,7 @@ fn null_pointers_per_argument() {
         assert_finite_nonneg(&f, "eval_ex with NULL stats");
 
         // sample: material, wi, out.
-        let mut out = sent_sample();
+        let mut out = sentinel_sample();
         assert_eq!(
             layered_sample(null(), &p, wi.as_ptr(), 1, &mut out),
             S::NullPointer
@@ -584,12 +405,12 @@ fn null_pointers_per_argument() {
             layered_sample(&m, &p, wi.as_ptr(), 1, null_mut()),
             S::NullPointer
         );
-        assert_eq!(out, sent_sample());
+        assert_eq!(out, sentinel_sample());
         assert_eq!(layered_sample(&m, null(), wi.as_ptr(), 1, &mut out), S::Ok);
-        assert_ne!(out, sent_sample());
+        assert_ne!(out, sentinel_sample());
 
         // pdf: material, wi, wo, out_pdf.
-        let mut out = SENT;
+        let mut out = SENTINEL;
         assert_eq!(
             layered_pdf(null(), &p, wi.as_ptr(), wo.as_ptr(), 1, &mut out),
             S::NullPointer
@@ -606,7 +427,7 @@ fn null_pointers_per_argument() {
             layered_pdf(&m, &p, wi.as_ptr(), wo.as_ptr(), 1, null_mut()),
             S::NullPointer
         );
-        assert_eq!(out.to_bits(), SENT.to_bits());
+        assert_eq!(out.to_bits(), SENTINEL.to_bits());
         assert_eq!(
             layered_pdf(&m, null(), wi.as_ptr(), wo.as_ptr(), 1, &mut out),
             S::Ok
@@ -617,7 +438,7 @@ fn null_pointers_per_argument() {
         let json = VALID_JSON.as_bytes();
         let jp = json.as_ptr() as *const c_char;
         let mut mat = sentinel_material();
-        let mut e = sent_error();
+        let mut e = sentinel_error();
         assert_eq!(
             layered_material_from_json(null(), json.len(), null(), mat.as_mut_ptr(), &mut e),
             S::NullPointer
@@ -627,7 +448,7 @@ fn null_pointers_per_argument() {
             S::NullPointer
         );
         assert_untouched(&mat, "from_json NULL");
-        assert!(same_error(&e, &sent_error()));
+        assert!(same_error(&e, &sentinel_error()));
         assert_eq!(
             layered_material_from_json(jp, json.len(), null(), mat.as_mut_ptr(), null_mut()),
             S::Ok
@@ -658,7 +479,7 @@ fn null_pointers_per_argument() {
         );
         assert_eq!(buf, [0x5A as c_char; 64]);
         assert_eq!(count, 0xDEAD);
-        assert!(same_error(&e, &sent_error()));
+        assert!(same_error(&e, &sentinel_error()));
         assert_eq!(
             layered_json_material_names(
                 lp,
@@ -1158,16 +979,16 @@ fn first_problem_wins() {
 #[test]
 fn layout_errors() {
     // A medium at the bottom of the stack.
-    let m = material(&[LayeredLayer::dielectric(1.5, 0.1), medium_a()]);
+    let m = material(&[LayeredLayer::dielectric(1.5, 0.1), medium()]);
     assert_rejected(&m, S::InvalidLayout, 1, "kind", "medium at the bottom");
     let m = material(&[
         LayeredLayer::dielectric(1.5, 0.1),
-        medium_a(),
+        medium(),
         LayeredLayer::null(),
         medium_b(),
     ]);
     assert_rejected(&m, S::InvalidLayout, 3, "kind", "media at the bottom");
-    let m = material(&[medium_a()]);
+    let m = material(&[medium()]);
     assert_rejected(&m, S::InvalidLayout, 0, "kind", "medium alone");
     // A stack of null interfaces does not scatter.
     let m = material(&[LayeredLayer::null(), LayeredLayer::null()]);
@@ -1176,12 +997,12 @@ fn layout_errors() {
     let m = material(&[
         LayeredLayer::dielectric(1.5, 0.1),
         LayeredLayer::diffuse([0.5; 3]),
-        medium_a(),
+        medium(),
     ]);
     assert_valid(&m, "medium below the base");
     assert_calls_ok(&m, None, "medium below the base");
     // A medium right above an opaque base is fine.
-    let m = material(&[LayeredLayer::dielectric(1.5, 0.1), medium_a(), gold()]);
+    let m = material(&[LayeredLayer::dielectric(1.5, 0.1), medium(), gold()]);
     assert_valid(&m, "medium above the base");
     assert_calls_ok(&m, None, "medium above the base");
 }
@@ -1515,37 +1336,37 @@ fn invalid_directions() {
         let (s, f) = eval(&m, None, d, WO, 1);
         assert_eq!(
             (s, bits(&f)),
-            (S::InvalidDirection, bits(&[SENT; 3])),
+            (S::InvalidDirection, bits(&[SENTINEL; 3])),
             "eval wi {d:?}"
         );
         let (s, f) = eval(&m, None, WI, d, 1);
         assert_eq!(
             (s, bits(&f)),
-            (S::InvalidDirection, bits(&[SENT; 3])),
+            (S::InvalidDirection, bits(&[SENTINEL; 3])),
             "eval wo {d:?}"
         );
         let (s, f, st) = eval_ex(&m, None, WI, d, 1, 4);
         assert_eq!(
             (s, bits(&f), st),
-            (S::InvalidDirection, bits(&[SENT; 3]), sent_stats()),
+            (S::InvalidDirection, bits(&[SENTINEL; 3]), sentinel_stats()),
             "eval_ex wo {d:?}"
         );
         let (s, out) = sample(&m, None, d, 1);
         assert_eq!(
             (s, out),
-            (S::InvalidDirection, sent_sample()),
+            (S::InvalidDirection, sentinel_sample()),
             "sample wi {d:?}"
         );
         let (s, out) = pdf(&m, None, d, WO, 1);
         assert_eq!(
             (s, out.to_bits()),
-            (S::InvalidDirection, SENT.to_bits()),
+            (S::InvalidDirection, SENTINEL.to_bits()),
             "pdf wi {d:?}"
         );
         let (s, out) = pdf(&m, None, WI, d, 1);
         assert_eq!(
             (s, out.to_bits()),
-            (S::InvalidDirection, SENT.to_bits()),
+            (S::InvalidDirection, SENTINEL.to_bits()),
             "pdf wo {d:?}"
         );
     }
@@ -1578,8 +1399,8 @@ fn zero_samples_is_an_invalid_argument() {
     for m in [coated_diffuse(), five(gold()), material(&[gold()])] {
         let (s, f, st) = eval_ex(&m, None, WI, WO, 1, 0);
         assert_eq!(s, S::InvalidArgument);
-        assert_eq!(bits(&f), bits(&[SENT; 3]));
-        assert_eq!(st, sent_stats());
+        assert_eq!(bits(&f), bits(&[SENTINEL; 3]));
+        assert_eq!(st, sentinel_stats());
     }
 }
 
@@ -1602,7 +1423,7 @@ fn valid_calls_are_finite_and_non_negative() {
         ("coated diffuse", coated_diffuse()),
         (
             "coated gold",
-            material(&[LayeredLayer::dielectric(1.5, 0.05), medium_a(), gold()]),
+            material(&[LayeredLayer::dielectric(1.5, 0.05), medium(), gold()]),
         ),
         ("three interfaces", five(gold())),
         ("textured", textured_stack),
@@ -1798,7 +1619,7 @@ fn assert_untouched(m: &MaybeUninit<LayeredMaterial>, what: &str) {
 
 fn from_json(text: &[u8], name: Option<&CStr>) -> (S, MaybeUninit<LayeredMaterial>, LayeredError) {
     let mut out = sentinel_material();
-    let mut e = sent_error();
+    let mut e = sentinel_error();
     let s = unsafe {
         layered_material_from_json(
             text.as_ptr() as *const c_char,
@@ -1847,7 +1668,7 @@ fn json_status_codes() {
             s,
             status,
             "{what}: {}",
-            if same_error(&e, &sent_error()) {
+            if same_error(&e, &sentinel_error()) {
                 String::new()
             } else {
                 message(&e)
@@ -1855,7 +1676,7 @@ fn json_status_codes() {
         );
         assert_untouched(&out, &what);
         if status == S::InvalidArgument {
-            assert!(same_error(&e, &sent_error()), "{what}: error written");
+            assert!(same_error(&e, &sentinel_error()), "{what}: error written");
         } else {
             assert_eq!(e.status, status as u32, "{what}");
             assert!(!message(&e).is_empty(), "{what}");
@@ -1885,7 +1706,7 @@ fn json_material_names_buffer() {
     for cap in [0usize, 1, 4, needed - 1] {
         let mut buf = [0x5A as c_char; 32];
         let mut count = 0xDEAD_u32;
-        let mut e = sent_error();
+        let mut e = sentinel_error();
         let s = unsafe {
             layered_json_material_names(lp, lib.len(), buf.as_mut_ptr(), cap, &mut count, &mut e)
         };
@@ -1932,7 +1753,7 @@ fn json_material_names_buffer() {
     ] {
         let mut buf = [0x5A as c_char; 32];
         let mut count = 0xDEAD_u32;
-        let mut e = sent_error();
+        let mut e = sentinel_error();
         let s = unsafe {
             layered_json_material_names(
                 text.as_ptr() as *const c_char,
@@ -1956,7 +1777,6 @@ fn json_material_names_buffer() {
 fn json_textures_buffer() {
     let lib = br#"{"textures": ["wood.png", "maps/n.png"],
   "materials": {"m": {"layers": [{"interface": "diffuse", "albedo": {"texture": 1}}]}}}"#;
-    let lp = lib.as_ptr() as *const c_char;
     let needed = "wood.png\0maps/n.png\0".len();
     let call = |text: &[u8], buf: *mut c_char, cap: usize, count: *mut u32, e| unsafe {
         layered_json_textures(
@@ -1971,7 +1791,7 @@ fn json_textures_buffer() {
     // NULL arguments.
     let mut buf = [0x5A as c_char; 32];
     let mut count = 0xDEAD_u32;
-    let mut e = sent_error();
+    let mut e = sentinel_error();
     let bp = buf.as_mut_ptr();
     let st = unsafe { layered_json_textures(null(), lib.len(), bp, 32, &mut count, &mut e) };
     assert_eq!(st, S::NullPointer);
@@ -1981,12 +1801,12 @@ fn json_textures_buffer() {
     );
     assert_eq!(call(lib, bp, 32, null_mut(), &mut e), S::NullPointer);
     assert_eq!((buf, count), ([0x5A as c_char; 32], 0xDEAD));
-    assert!(same_error(&e, &sent_error()));
+    assert!(same_error(&e, &sentinel_error()));
     // A short buffer: nothing written but the error, which names `cap` and the size needed.
     for cap in [0usize, 1, 8, needed - 1] {
         let mut buf = [0x5A as c_char; 32];
         let mut count = 0xDEAD_u32;
-        let mut e = sent_error();
+        let mut e = sentinel_error();
         let st = call(lib, buf.as_mut_ptr(), cap, &mut count, &mut e);
         assert_eq!(st, S::BufferTooSmall, "cap {cap}");
         assert_eq!((buf, count), ([0x5A as c_char; 32], 0xDEAD), "cap {cap}");
@@ -2017,7 +1837,7 @@ fn json_textures_buffer() {
         "wrote past the list"
     );
     // No "textures": an empty list (count 0, buffer untouched).
-    let mut e = sent_error();
+    let mut e = sentinel_error();
     let st = call(
         LIBRARY_JSON.as_bytes(),
         buf.as_mut_ptr(),
@@ -2026,7 +1846,10 @@ fn json_textures_buffer() {
         &mut e,
     );
     assert_eq!((st, count), (S::Ok, 0));
-    assert!(same_error(&e, &sent_error()), "error written on success");
+    assert!(
+        same_error(&e, &sentinel_error()),
+        "error written on success"
+    );
     // Bad documents and bad lists: the JSON status, with line, column and field.
     for (text, status, fld, line) in [
         (&b"{"[..], S::JsonSyntax, None, 1),
@@ -2053,7 +1876,7 @@ fn json_textures_buffer() {
         let what = String::from_utf8_lossy(text);
         let mut buf = [0x5A as c_char; 32];
         let mut count = 0xDEAD_u32;
-        let mut e = sent_error();
+        let mut e = sentinel_error();
         let st = call(text, buf.as_mut_ptr(), 32, &mut count, &mut e);
         assert_eq!(st, status, "{what}");
         assert_eq!(e.status, status as u32, "{what}");
@@ -2090,7 +1913,7 @@ fn every_status_code_is_reachable() {
     let mut m = ok;
     m.layers[0].ior.value[0] = f32::NAN;
     note(validate(&m).0);
-    note(validate(&material(&[LayeredLayer::dielectric(1.5, 0.1), medium_a()])).0);
+    note(validate(&material(&[LayeredLayer::dielectric(1.5, 0.1), medium()])).0);
     let mut m = ok;
     m.estimator = 4;
     note(validate(&m).0);

@@ -1,6 +1,7 @@
 //! Shared helpers for the physics tests: materials, Monte Carlo means with standard errors,
 //! direction helpers; `stats` (seeds, tolerances, sensitivity, chi-square), `proposal` (the
-//! tests' own direction sampler), `closed` (closed forms written independently of the library).
+//! tests' own direction sampler), `closed` (closed forms written independently of the library),
+//! `kit` (the C boundary's sentinels and material builders, shared with the fuzz bodies).
 #![allow(
     dead_code,
     clippy::needless_range_loop,
@@ -8,6 +9,7 @@
 )]
 
 pub mod closed;
+pub mod kit;
 pub mod proposal;
 pub mod stats;
 
@@ -20,13 +22,7 @@ use std::f64::consts::PI;
 
 pub type V3 = [f64; 3];
 
-pub fn material(layers: &[LayeredLayer]) -> LayeredMaterial {
-    let mut m = LayeredMaterial::new();
-    for l in layers {
-        assert!(m.push(*l));
-    }
-    m
-}
+pub use kit::material;
 
 pub fn dir(theta_deg: f64, phi_deg: f64) -> [f32; 3] {
     let (t, p) = (theta_deg.to_radians(), phi_deg.to_radians());

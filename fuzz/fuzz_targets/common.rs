@@ -21,6 +21,11 @@ use std::ptr::addr_of_mut;
 use layered::ffi::*;
 use layered::*;
 
+/// Sentinels and sentinel-filled calls, shared with tests/ffi.rs and tests/bad_input_matrix.rs.
+#[path = "../../tests/common/kit.rs"]
+mod kit;
+use kit::*;
+
 type S = LayeredStatus;
 
 // ---------------------------------------------------------------------------------------------
@@ -145,49 +150,7 @@ pub unsafe extern "C" fn texture_cb(
 // ---------------------------------------------------------------------------------------------
 // Checks shared by both targets
 
-/// What `api::direction` accepts: finite and not all zero.
-pub fn direction_ok(w: [f32; 3]) -> bool {
-    w.iter().all(|v| v.is_finite()) && w.iter().any(|v| *v != 0.0)
-}
-
-const SENTINEL: f32 = -12345.625;
-
-fn sentinel_sample() -> LayeredSample {
-    LayeredSample {
-        wo: [SENTINEL; 3],
-        weight: [SENTINEL; 3],
-        pdf: SENTINEL,
-        flags: 0xDEAD_BEEF,
-    }
-}
-
-fn sentinel_stats() -> LayeredEvalStats {
-    LayeredEvalStats {
-        paths: 0xDEAD_BEEF,
-        vertices: 0xDEAD_BEEF_DEAD_BEEF,
-        cap_hits: 0xDEAD_BEEF,
-        std_error: [SENTINEL; 3],
-    }
-}
-
-fn finite_nonneg(v: &[f32], what: &str) {
-    assert!(
-        v.iter().all(|x| x.is_finite() && *x >= 0.0),
-        "{what}: not finite and non-negative: {v:?}"
-    );
-}
-
-fn bits(v: &[f32]) -> Vec<u32> {
-    v.iter().map(|x| x.to_bits()).collect()
-}
-
-fn sample_bits(s: &LayeredSample) -> Vec<u32> {
-    let mut v = bits(&s.wo);
-    v.extend(bits(&s.weight));
-    v.push(s.pdf.to_bits());
-    v.push(s.flags);
-    v
-}
+pub use kit::direction_ok;
 
 /// Facts about a descriptor that fixes some outputs exactly.
 #[derive(Clone, Copy, Debug)]
@@ -227,7 +190,6 @@ pub fn check_calls(
     expected: S,
     texture_may_fail: bool,
 ) {
-    let p = point.map_or(std::ptr::null(), |p| p as *const _);
     let shape = Shape::of(m);
     // A wrong struct_size is refused before anything else is read; then directions.
     let want = |dirs_ok: bool| {
@@ -254,17 +216,15 @@ pub fn check_calls(
     let black = black || wi[2] == 0.0 || wo[2] == 0.0;
 
     // eval
-    let mut f = [SENTINEL; 3];
-    let st = unsafe { layered_eval(m, p, wi.as_ptr(), wo.as_ptr(), seed, f.as_mut_ptr()) };
+    let (st, f) = eval(m, point, wi, wo, seed);
     accept(st, want(pair_ok), "eval");
     if st == S::Ok {
-        finite_nonneg(&f, "eval f");
+        assert_finite_nonneg(&f, "eval f");
         if black && pair_ok {
             // Directions are normalised first; a tiny z may round but never flips sign.
             assert_eq!(f, [0.0; 3], "eval: opaque stack across/below, or grazing");
         }
-        let mut again = [SENTINEL; 3];
-        let st2 = unsafe { layered_eval(m, p, wi.as_ptr(), wo.as_ptr(), seed, again.as_mut_ptr()) };
+        let (st2, again) = eval(m, point, wi, wo, seed);
         assert_eq!(st2, S::Ok);
         assert_eq!(bits(&f), bits(&again), "eval is not deterministic in seed");
     } else {
@@ -277,23 +237,11 @@ pub fn check_calls(
 
     // eval_ex with a few paths and statistics
     let samples = 1 + (seed % 3) as u32;
-    let (mut f, mut stats) = ([SENTINEL; 3], sentinel_stats());
-    let st = unsafe {
-        layered_eval_ex(
-            m,
-            p,
-            wi.as_ptr(),
-            wo.as_ptr(),
-            seed,
-            samples,
-            f.as_mut_ptr(),
-            &mut stats,
-        )
-    };
+    let (st, f, stats) = eval_ex(m, point, wi, wo, seed, samples);
     accept(st, want(pair_ok), "eval_ex");
     if st == S::Ok {
-        finite_nonneg(&f, "eval_ex f");
-        finite_nonneg(&stats.std_error, "eval_ex std_error");
+        assert_finite_nonneg(&f, "eval_ex f");
+        assert_finite_nonneg(&stats.std_error, "eval_ex std_error");
         assert_eq!(stats.paths, samples, "eval_ex paths");
         assert!(
             stats.cap_hits <= samples,
@@ -306,13 +254,11 @@ pub fn check_calls(
     }
 
     // sample
-    let mut s = sentinel_sample();
-    let st = unsafe { layered_sample(m, p, wi.as_ptr(), seed, &mut s) };
+    let (st, s) = sample(m, point, wi, seed);
     accept(st, want(direction_ok(wi)), "sample");
     if st == S::Ok {
         check_sample(&s, wi, shape);
-        let mut again = sentinel_sample();
-        let st2 = unsafe { layered_sample(m, p, wi.as_ptr(), seed, &mut again) };
+        let (st2, again) = sample(m, point, wi, seed);
         assert_eq!(st2, S::Ok);
         assert_eq!(
             sample_bits(&s),
@@ -321,11 +267,10 @@ pub fn check_calls(
         );
         if s.flags & (LAYERED_SAMPLE_REFLECTION | LAYERED_SAMPLE_TRANSMISSION) != 0 {
             // The sampled direction is a valid direction for pdf.
-            let mut pd = SENTINEL;
-            let st = unsafe { layered_pdf(m, p, wi.as_ptr(), s.wo.as_ptr(), seed, &mut pd) };
+            let (st, pd) = pdf(m, point, wi, s.wo, seed);
             accept(st, S::Ok, "pdf at the sampled direction");
             if st == S::Ok {
-                finite_nonneg(&[pd], "pdf at the sampled direction");
+                assert_finite_nonneg(&[pd], "pdf at the sampled direction");
             }
         }
     } else {
@@ -337,11 +282,10 @@ pub fn check_calls(
     }
 
     // pdf
-    let mut pd = SENTINEL;
-    let st = unsafe { layered_pdf(m, p, wi.as_ptr(), wo.as_ptr(), seed, &mut pd) };
+    let (st, pd) = pdf(m, point, wi, wo, seed);
     accept(st, want(pair_ok), "pdf");
     if st == S::Ok {
-        finite_nonneg(&[pd], "pdf");
+        assert_finite_nonneg(&[pd], "pdf");
         if black {
             assert_eq!(pd, 0.0, "pdf: opaque stack across/below, or grazing");
         }
@@ -363,8 +307,8 @@ pub fn check_sample(s: &LayeredSample, wi: [f32; 3], shape: Shape) {
         | LAYERED_SAMPLE_DELTA
         | LAYERED_SAMPLE_CAP_HIT;
     assert_eq!(s.flags & !known, 0, "sample: unknown flags {:#x}", s.flags);
-    finite_nonneg(&s.weight, "sample weight");
-    finite_nonneg(&[s.pdf], "sample pdf");
+    assert_finite_nonneg(&s.weight, "sample weight");
+    assert_finite_nonneg(&[s.pdf], "sample pdf");
     if !refl && !trans {
         // No sample. The header says "flags == 0 means no sample", but a walk stopped by the
         // safety cap answers flags == CAP_HIT alone (reported; fuzz/regressions/stack/cap_hit_*).
@@ -482,11 +426,7 @@ pub fn descriptor(data: &[u8]) {
     }
     let m = material_from_bytes(r.rest(), ctrl, &texels);
 
-    let mut err = LayeredError {
-        status: 0xDEAD_BEEF,
-        ..LayeredError::default()
-    };
-    let st = unsafe { layered_validate(&m, &mut err) };
+    let (st, err) = validate(&m);
     assert!(VALIDATE_STATUSES.contains(&st), "validate returned {st:?}");
     assert_eq!(
         unsafe { layered_validate(&m, std::ptr::null_mut()) },
@@ -768,8 +708,7 @@ pub fn decode_stack(data: &[u8]) -> StackInput {
 pub fn stack(data: &[u8]) {
     let input = decode_stack(data);
     let m = &input.material;
-    let mut err = LayeredError::default();
-    let st = unsafe { layered_validate(m, &mut err) };
+    let (st, err) = validate(m);
     assert_eq!(st, S::Ok, "a legal stack was refused: {:?}", unsafe {
         CStr::from_ptr(err.message.as_ptr())
     });

@@ -370,12 +370,15 @@ pub unsafe extern "C" fn layered_json_material_names(
     count: *mut u32,
     error: *mut LayeredError,
 ) -> LayeredStatus {
-    guard(|| {
-        let text = read_bytes(json, len)?;
-        let (buf, count) = (non_null(buf)?, non_null(count)?);
-        let names = crate::json::material_names(text).map_err(|e| write_error(error, &e))?;
-        write_strings(&names, buf, cap, count, error)
-    })
+    json_list(
+        crate::json::material_names,
+        json,
+        len,
+        buf,
+        cap,
+        count,
+        error,
+    )
 }
 
 /// Lists the `"textures"` array of a JSON library document `{"textures": [...], "materials":
@@ -398,11 +401,24 @@ pub unsafe extern "C" fn layered_json_textures(
     count: *mut u32,
     error: *mut LayeredError,
 ) -> LayeredStatus {
+    json_list(crate::json::texture_list, json, len, buf, cap, count, error)
+}
+
+/// The shape of the JSON list calls: `list` of the document's text, written by `write_strings`.
+unsafe fn json_list(
+    list: fn(&[u8]) -> Result<Vec<String>, Error>,
+    json: *const c_char,
+    len: usize,
+    buf: *mut c_char,
+    cap: usize,
+    count: *mut u32,
+    error: *mut LayeredError,
+) -> LayeredStatus {
     guard(|| {
         let text = read_bytes(json, len)?;
         let (buf, count) = (non_null(buf)?, non_null(count)?);
-        let paths = crate::json::texture_list(text).map_err(|e| write_error(error, &e))?;
-        write_strings(&paths, buf, cap, count, error)
+        let items = list(text).map_err(|e| write_error(error, &e))?;
+        write_strings(&items, buf, cap, count, error)
     })
 }
 

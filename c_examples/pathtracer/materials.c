@@ -39,8 +39,8 @@ static void json_error(char *err, size_t errlen, const char *json_path, const ch
 }
 
 /* One of the library's JSON list calls (material names, texture paths): `*count` NUL-terminated
- * strings one after another in a malloc'd buffer, or NULL with `err`. A JSON string is never
- * shorter than its text without the quotes, so `len + 1` bytes always hold the list. */
+ * strings one after another in a malloc'd buffer, or NULL with `err`. A decoded JSON string is
+ * shorter than its quoted text, so `len + 1` bytes always hold the list. */
 typedef LayeredStatus (*JsonListFn)(const char *json, size_t len, char *buf, size_t cap,
                                     uint32_t *count, LayeredError *error);
 

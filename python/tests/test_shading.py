@@ -14,7 +14,7 @@ from conftest import coated_diffuse, hemisphere
 def test_the_installed_package_is_tested():
     # Not the source folder: the package pip installed, with its library inside.
     assert "site-packages" in layered.__file__
-    assert layered.LIB_PATH.exists() and layered.library_version()[:2] == (0, 2)
+    assert layered.LIB_PATH.exists() and layered.library_version()[:2] == (0, 3)
 
 
 def test_shapes_and_broadcasting(materials):
@@ -163,6 +163,16 @@ def test_library_file(tmp_path):
     f = red.eval([0, 0, 1], [0.5, 0, 1], samples=4000)
     assert f[0, 0] > 3 * f[0, 1]
     assert layered.load(p, name="gold").num_layers == 1
+
+
+def test_texture_list(tmp_path):
+    p = tmp_path / "lib.json"
+    p.write_text('{"textures": ["wood.png", "maps/n.png"], "materials": {}}')
+    assert layered.textures(p) == ["wood.png", "maps/n.png"]
+    assert layered.textures(b'{"materials": {}}') == []
+    with pytest.raises(layered.LayeredError) as e:
+        layered.textures(b'{"textures": [1], "materials": {}}')
+    assert "must be a string" in str(e.value)
 
 
 def test_fork_after_threads():

@@ -42,7 +42,7 @@ fn albedo_of(m: &LayeredMaterial, wi: [f32; 3], n: u64, seed: u64) -> (V3, V3) {
 }
 
 fn shipped(name: &str) -> LayeredMaterial {
-    let text = std::fs::read(format!("examples/materials/{name}.json")).unwrap();
+    let text = std::fs::read(format!("materials/{name}.json")).unwrap();
     layered::json::material_from_json(&text, None).unwrap()
 }
 
@@ -356,7 +356,7 @@ fn deterministic() {
 #[test]
 #[ignore]
 fn bias_report() {
-    let mut files: Vec<_> = std::fs::read_dir("examples/materials")
+    let mut files: Vec<_> = std::fs::read_dir("materials")
         .unwrap()
         .map(|e| e.unwrap().path())
         .collect();

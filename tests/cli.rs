@@ -32,7 +32,7 @@ fn layered(args: &[&str]) -> Out {
 
 fn example(name: &str) -> String {
     format!(
-        "{}/examples/materials/{name}.json",
+        "{}/materials/{name}.json",
         env!("CARGO_MANIFEST_DIR")
     )
 }

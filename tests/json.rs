@@ -40,8 +40,8 @@ fn assert_err(e: &Error, status: LayeredStatus, layer: i32, field: Option<&str>)
     assert_eq!(e.field, field, "{e}");
 }
 
-fn examples_dir() -> String {
-    format!("{}/examples/materials", env!("CARGO_MANIFEST_DIR"))
+fn materials_dir() -> String {
+    format!("{}/materials", env!("CARGO_MANIFEST_DIR"))
 }
 
 const FULL: &str = r#"{
@@ -836,7 +836,7 @@ fn named_materials() {
 #[test]
 fn shipped_examples_load() {
     let mut n = 0;
-    for entry in std::fs::read_dir(examples_dir()).unwrap() {
+    for entry in std::fs::read_dir(materials_dir()).unwrap() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "json") {
             let text = std::fs::read(&path).unwrap();
@@ -856,7 +856,7 @@ fn shipped_examples_load() {
 
 #[test]
 fn design_example_matches_design_md() {
-    let text = std::fs::read(format!("{}/design_example.json", examples_dir())).unwrap();
+    let text = std::fs::read(format!("{}/design_example.json", materials_dir())).unwrap();
     let m = material_from_json(&text, None).unwrap();
     assert_eq!(m.num_layers, 3);
     assert_eq!(m.layers[0], LayeredLayer::dielectric(1.5, 0.05));

@@ -27,7 +27,7 @@ import numpy as np  # noqa: E402
 import layered  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-DEFAULT = HERE.parents[1] / "examples" / "materials" / "car_paint.json"
+DEFAULT = HERE.parents[1] / "materials" / "car_paint.json"
 
 
 def direction(spec):

@@ -24,7 +24,7 @@ import layered
 from layered import _lib
 
 HERE = Path(__file__).resolve().parent
-DEFAULT = HERE.parents[1] / "examples" / "materials" / "coated_diffuse.json"
+DEFAULT = HERE.parents[1] / "materials" / "coated_diffuse.json"
 
 
 def best(f, reps):

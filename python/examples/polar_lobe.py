@@ -24,7 +24,7 @@ import numpy as np  # noqa: E402
 import layered  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-DEFAULT = HERE.parents[1] / "examples" / "materials" / "coated_conductor.json"
+DEFAULT = HERE.parents[1] / "materials" / "coated_conductor.json"
 ESTIMATORS = ("unidirectional", "bidirectional", "random_walk", "approximate")
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 

@@ -1,7 +1,7 @@
 """layered: layered BSDFs (liblayered) over numpy arrays.
 
     import layered
-    m = layered.load("examples/materials/car_paint.json")
+    m = layered.load("materials/car_paint.json")
     f = m.eval([0, 0, 1], wo)              # (N, 3) f without the cosine, wo of shape (N, 3)
     wo, weight, pdf, flags = m.sample(wi, seed=1)
 

@@ -8,7 +8,7 @@ import layered
 from layered import _lib
 
 REPO = Path(__file__).resolve().parents[2]
-MATERIALS = REPO / "examples" / "materials"
+MATERIALS = REPO / "materials"
 
 
 @pytest.fixture

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-MATERIALS = Path(__file__).resolve().parents[2] / "examples" / "materials"
+MATERIALS = Path(__file__).resolve().parents[2] / "materials"
 
 
 def run(*args):

@@ -84,7 +84,7 @@ fn material(name: &str, layers: &[LayeredLayer]) -> (String, LayeredMaterial) {
 fn materials() -> Vec<(String, LayeredMaterial)> {
     const GOLD_ETA: [f32; 3] = [0.2, 0.92, 1.1];
     const GOLD_K: [f32; 3] = [3.91, 2.45, 2.14];
-    // The 3-interface stack of examples/materials/three_interfaces.json.
+    // The 3-interface stack of materials/three_interfaces.json.
     let mut inner = LayeredLayer::dielectric(1.3, 0.2);
     inner.alpha_v = LayeredParam::constant(0.1);
     vec![

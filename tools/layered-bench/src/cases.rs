@@ -1,0 +1,203 @@
+//! One material × direction-pair case: the long runs, the reference and the agreement check,
+//! the curves and the approximate estimator's run, and the efficiency ratios read from them.
+
+use layered::{LayeredMaterial, LayeredStatus};
+
+use crate::cli::Config;
+use crate::estimators::{APPROX, BASELINES, ESTIMATORS, MC, UNI};
+use crate::inputs::{with_estimator, Material, Pair};
+use crate::measure::{approx_run, available, curve, long_run, Approx, CurvePoint};
+use crate::stats::{agreement, combine, rel_sq_err, Stats};
+
+#[derive(Clone, Debug)]
+pub struct Case {
+    pub material: String,
+    pub pair: Pair,
+    /// Long runs per Monte Carlo estimator (uni, bi, rw); None when the estimator failed.
+    pub long: [Option<Stats>; 3],
+    /// Status of a failed estimator, per estimator.
+    pub failed: [Option<LayeredStatus>; 4],
+    pub reference: [f64; 3],
+    pub reference_se: [f64; 3],
+    /// Per baseline b: |uni - b| / sqrt(se_u^2 + se_b^2) per channel (None at UNI).
+    pub z: [Option<[f64; 3]>; 3],
+    pub agree: Option<bool>,
+    pub curves: [Vec<CurvePoint>; 3],
+    pub approx: Option<Approx>,
+}
+
+impl Case {
+    /// Per-channel efficiency 1/(var * s per sample) of uni or bi.
+    pub fn eff(&self, e: usize) -> Option<[f64; 3]> {
+        let s = self.long[e].as_ref()?;
+        let t = s.secs_per_sample();
+        Some(s.var().map(|v| 1.0 / (v * t)))
+    }
+    /// Ours over baseline `e` per channel (inf when ours has zero variance and theirs does not).
+    pub fn eff_ratio(&self, e: usize) -> Option<[f64; 3]> {
+        let (u, b) = (self.long[UNI].as_ref()?, self.long[e].as_ref()?);
+        let (vu, vb) = (u.var(), b.var());
+        let (tu, tb) = (u.secs_per_sample(), b.secs_per_sample());
+        Some(std::array::from_fn(|c| {
+            if vu[c] == 0.0 && vb[c] == 0.0 {
+                f64::NAN
+            } else {
+                (vb[c] * tb) / (vu[c] * tu)
+            }
+        }))
+    }
+    /// Ours over the better baseline per channel (the issue-9 target: at least 1 everywhere).
+    pub fn eff_ratio_best(&self) -> Option<[f64; 3]> {
+        let r: Vec<[f64; 3]> = BASELINES
+            .iter()
+            .filter_map(|&e| self.eff_ratio(e))
+            .collect();
+        if r.len() < BASELINES.len() {
+            return None;
+        }
+        Some(std::array::from_fn(|c| {
+            r.iter().map(|x| x[c]).fold(f64::INFINITY, f64::min)
+        }))
+    }
+    /// CPU time per path of baseline `e` over ours.
+    pub fn cost_ratio(&self, e: usize) -> Option<f64> {
+        Some(self.long[e].as_ref()?.secs_per_sample() / self.long[UNI].as_ref()?.secs_per_sample())
+    }
+    pub fn approx_bias(&self) -> Option<f64> {
+        self.approx
+            .as_ref()
+            .map(|a| rel_sq_err(a.f, self.reference).sqrt())
+    }
+}
+
+pub fn run_material(cfg: &Config, mat: &Material, pairs: &[Pair], seed_base: u64) -> Vec<Case> {
+    let ms: Vec<LayeredMaterial> = ESTIMATORS
+        .iter()
+        .map(|&(e, _)| with_estimator(&mat.m, e))
+        .collect();
+    let mut cases = Vec::new();
+    // Long runs first: they give the references and the cost per sample for the curves.
+    for (pi, pair) in pairs.iter().enumerate() {
+        let mut case = Case {
+            material: mat.name.clone(),
+            pair: pair.clone(),
+            long: [None, None, None],
+            failed: [None; 4],
+            reference: [0.0; 3],
+            reference_se: [0.0; 3],
+            z: [None; 3],
+            agree: None,
+            curves: [Vec::new(), Vec::new(), Vec::new()],
+            approx: None,
+        };
+        for e in MC {
+            let seed = seed_base + ((pi as u64) << 40) + ((e as u64) << 36);
+            match available(&ms[e], pair).and_then(|_| {
+                long_run(
+                    &ms[e],
+                    &pair.wi,
+                    &pair.wo,
+                    seed,
+                    cfg.long_secs,
+                    1000,
+                    u64::MAX,
+                )
+            }) {
+                Ok(s) => case.long[e] = Some(s),
+                Err(st) => case.failed[e] = Some(st),
+            }
+        }
+        // Reference: inverse-variance combination of the long runs, per channel.
+        let runs: Vec<&Stats> = case.long.iter().flatten().collect();
+        (case.reference, case.reference_se) = combine(&runs);
+        if let Some(u) = &case.long[UNI] {
+            for b in BASELINES {
+                let Some(s) = &case.long[b] else {
+                    continue;
+                };
+                let (z, ok) = agreement(u, s);
+                case.z[b] = Some(z);
+                case.agree = Some(case.agree.unwrap_or(true) && ok);
+                if !ok {
+                    eprintln!(
+                        "!!! AGREEMENT FAILURE: {} / {}: unidirectional {:?} ± {:?}, {} {:?} ± {:?}, z = {:?}",
+                        mat.name,
+                        pair.name,
+                        u.mean,
+                        u.se(),
+                        ESTIMATORS[b].1,
+                        s.mean,
+                        s.se(),
+                        z
+                    );
+                }
+            }
+        }
+        cases.push(case);
+    }
+    // Curves: the largest N whose repetitions fit the curve budget, judged on the slowest pair.
+    for e in MC {
+        let t = cases
+            .iter()
+            .filter_map(|c| c.long[e].as_ref().map(Stats::secs_per_sample))
+            .fold(0.0f64, f64::max);
+        if t == 0.0 {
+            continue;
+        }
+        let max_n = cfg
+            .counts
+            .iter()
+            .copied()
+            .take_while(|&n| (n as f64 * 4.0 / 3.0) * cfg.reps as f64 * t <= cfg.curve_secs)
+            .last()
+            .unwrap_or(cfg.counts[0]);
+        for (pi, case) in cases.iter_mut().enumerate() {
+            if case.long[e].is_none() {
+                continue;
+            }
+            let seed = seed_base + ((pi as u64) << 40) + ((e as u64) << 36) + (1 << 35);
+            match curve(cfg, &ms[e], &case.pair, case.reference, seed, max_n) {
+                Ok(c) => case.curves[e] = c,
+                Err(st) => case.failed[e] = Some(st),
+            }
+        }
+    }
+    for case in &mut cases {
+        match available(&ms[APPROX], &case.pair).and_then(|_| {
+            approx_run(
+                &ms[APPROX],
+                &case.pair,
+                if cfg.quick { 0.002 } else { 0.02 },
+            )
+        }) {
+            Ok(a) => case.approx = Some(a),
+            Err(st) => case.failed[APPROX] = Some(st),
+        }
+    }
+    cases
+}
+
+/// Mean curve of a material over its direction pairs (an "image" of the pairs): at each N the
+/// mean time and the mean relative MSE, for the sample counts every pair has.
+pub fn material_curve(cases: &[&Case], e: usize) -> Vec<CurvePoint> {
+    let Some(first) = cases.first() else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for p in &first.curves[e] {
+        let pts: Vec<&CurvePoint> = cases
+            .iter()
+            .filter_map(|c| c.curves[e].iter().find(|q| q.n == p.n))
+            .collect();
+        if pts.len() != cases.len() {
+            continue;
+        }
+        let k = pts.len() as f64;
+        out.push(CurvePoint {
+            n: p.n,
+            secs: pts.iter().map(|q| q.secs).sum::<f64>() / k,
+            rel_mse: pts.iter().map(|q| q.rel_mse).sum::<f64>() / k,
+        });
+    }
+    out
+}

@@ -1,0 +1,394 @@
+//! The page's findings: what the numbers below say, in bullets.
+
+use std::fmt::Write as _;
+
+use super::{fx, Report};
+use crate::cases::Case;
+use crate::estimators::{APPROX, BASELINES, BI, ESTIMATORS, RW, SHORT, UNI};
+use crate::stats::rel_var;
+
+/// ## Findings: the targets against the baselines, the approximate estimator, the noisiest
+/// cases, the sweeps.
+pub fn findings(r: &Report, o: &mut String) {
+    let _ = writeln!(o, "## Findings (from the numbers below)\n");
+    let _ = write!(o, "{}", baseline_findings(r));
+    ghz18_target(r, o);
+    approximate(r, o);
+    noisiest(r, o, BI, "GHZ18");
+    noisiest(r, o, RW, "Random walk");
+    noisiest(r, o, UNI, "Ours");
+    sweeps(r, o);
+    o.push('\n');
+}
+
+/// The 2× target against GHZ18 per material and channel, and the worst cases.
+fn ghz18_target(r: &Report, o: &mut String) {
+    let mut below = Vec::new();
+    let mut n_ratio = 0;
+    let mut worst: Option<(f64, String)> = None;
+    let mut best: Option<(f64, String)> = None;
+    for c in r.cases {
+        if let Some(ratio) = c.eff_ratio(BI) {
+            n_ratio += 1;
+            for (ch, &x) in ratio.iter().enumerate() {
+                if !x.is_finite() {
+                    continue;
+                }
+                let what = format!("{} / {} / {}", c.material, c.pair.name, ["R", "G", "B"][ch]);
+                if worst.as_ref().is_none_or(|w| x < w.0) {
+                    worst = Some((x, what.clone()));
+                }
+                if best.as_ref().is_none_or(|w| x > w.0) {
+                    best = Some((x, what.clone()));
+                }
+            }
+            let m = ratio
+                .iter()
+                .copied()
+                .filter(|x| x.is_finite())
+                .fold(f64::INFINITY, f64::min);
+            if m < 2.0 {
+                below.push((m, c));
+            }
+        }
+    }
+    if n_ratio == 0 {
+        let _ = writeln!(
+            o,
+            "- **Target (ours ≥ 2× the efficiency of GHZ18 on every material and channel): not measured** — \
+             the bidirectional estimator did not run.\n"
+        );
+    } else {
+        let mats_below: std::collections::BTreeSet<&str> =
+            below.iter().map(|(_, c)| c.material.as_str()).collect();
+        let _ = writeln!(
+            o,
+            "- **Target (ours ≥ 2× the efficiency 1/(variance·time) of GHZ18 on every material and channel): {}** \
+             {} of {} material × direction cases have a channel below 2× ({} of {} materials: {}). Range over all \
+             cases and channels: {} ({}) to {} ({}).",
+            if below.is_empty() { "met." } else { "not met." },
+            below.len(),
+            n_ratio,
+            mats_below.len(),
+            r.materials.len(),
+            if mats_below.is_empty() {
+                "none".to_string()
+            } else {
+                mats_below.iter().copied().collect::<Vec<_>>().join(", ")
+            },
+            worst.as_ref().map_or("–".into(), |w| format!("{:.2}×", w.0)),
+            worst.as_ref().map_or("".into(), |w| w.1.clone()),
+            best.as_ref().map_or("–".into(), |w| format!("{:.2}×", w.0)),
+            best.as_ref().map_or("".into(), |w| w.1.clone()),
+        );
+        let mut below = below;
+        below.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let list: Vec<String> = below
+            .iter()
+            .take(12)
+            .map(|(m, c)| format!("{} / {} ({:.2}×)", c.material, c.pair.name, m))
+            .collect();
+        if !list.is_empty() {
+            let _ = writeln!(o, "  Worst cases (lowest channel): {}.", list.join(", "));
+        }
+    }
+}
+
+/// The approximate estimator's error against the reference and its cost.
+fn approximate(r: &Report, o: &mut String) {
+    let biases: Vec<(f64, &Case)> = r
+        .cases
+        .iter()
+        .filter_map(|c| c.approx_bias().map(|b| (b, c)))
+        .collect();
+    if !biases.is_empty() {
+        let mut v = biases.clone();
+        v.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let med = {
+            let mut x: Vec<f64> = v.iter().map(|p| p.0).collect();
+            x.sort_by(f64::total_cmp);
+            x[x.len() / 2]
+        };
+        let _ = writeln!(
+            o,
+            "- **Approximate**: relative error (RMS over channels) against the reference: median {:.1}%, \
+             above 10% on {} of {} cases; worst: {}.",
+            100.0 * med,
+            v.iter().filter(|p| p.0 > 0.1).count(),
+            v.len(),
+            v.iter()
+                .take(5)
+                .map(|(b, c)| format!("{} / {} ({:.0}%)", c.material, c.pair.name, 100.0 * b))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        let median = |mut x: Vec<f64>| {
+            x.sort_by(f64::total_cmp);
+            x.get(x.len() / 2).copied().unwrap_or(f64::NAN)
+        };
+        let ta = median(
+            r.cases
+                .iter()
+                .filter_map(|c| c.approx.as_ref().map(|a| a.secs))
+                .collect(),
+        );
+        let tu = median(
+            r.cases
+                .iter()
+                .filter_map(|c| c.long[UNI].map(|s| s.secs_per_sample()))
+                .collect(),
+        );
+        let _ = writeln!(
+            o,
+            "  Cost: median {:.0} ns per call, against {:.0} ns for one path of ours ({:.2}×).",
+            ta * 1e9,
+            tu * 1e9,
+            ta / tu
+        );
+    }
+}
+
+/// The five cases of the highest relative standard deviation of one path of estimator `e`.
+fn noisiest(r: &Report, o: &mut String, e: usize, label: &str) {
+    let mut noisy: Vec<(f64, &Case)> = r
+        .cases
+        .iter()
+        .filter_map(|c| c.long[e].map(|s| (rel_var(s.var(), c.reference).sqrt(), c)))
+        .collect();
+    noisy.sort_by(|a, b| b.0.total_cmp(&a.0));
+    if !noisy.is_empty() {
+        let _ = writeln!(
+            o,
+            "- **{label}, noisiest cases** (relative standard deviation of one path): {}.",
+            noisy
+                .iter()
+                .take(5)
+                .map(|(x, c)| format!("{} / {} ({:.1})", c.material, c.pair.name, x))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+}
+
+/// Per estimator along the sweeps: invalid values, the largest errors at the fixed budget,
+/// failed points, the growth of the cost per call, and non-zero output where the reference is 0.
+fn sweeps(r: &Report, o: &mut String) {
+    for (e, (_, name)) in ESTIMATORS.iter().enumerate() {
+        let mut bad = Vec::new();
+        let mut errs = Vec::new();
+        let mut fails = Vec::new();
+        let mut nonzero = Vec::new();
+        for p in r.sweeps {
+            match &p.runs[e] {
+                Ok(st) => {
+                    if st.invalid() > 0 {
+                        bad.push(format!(
+                            "{} = {} ({} NaN, {} Inf, {} negative of {})",
+                            p.sweep, p.value, st.nan, st.inf, st.neg, st.n
+                        ));
+                    }
+                    if let Some(x) = p.error(e) {
+                        errs.push((x, format!("{} = {}", p.sweep, p.value)));
+                    }
+                    if p.reference == [0.0; 3] && st.mean.iter().any(|&m| m != 0.0) {
+                        nonzero.push(format!(
+                            "{} = {} (mean {})",
+                            p.sweep,
+                            p.value,
+                            st.mean.map(fx).join(" ")
+                        ));
+                    }
+                }
+                Err(m) => fails.push(format!("{} = {}: {m}", p.sweep, p.value)),
+            }
+        }
+        if r.sweeps.is_empty() {
+            break;
+        }
+        errs.sort_by(|a, b| b.0.total_cmp(&a.0));
+        // Cost per path along each sweep: the largest growth from its cheapest point.
+        let mut growth: Option<(f64, String)> = None;
+        let mut names: Vec<&str> = r.sweeps.iter().map(|p| p.sweep).collect();
+        names.dedup();
+        for n in names {
+            let t: Vec<(f64, f64)> = r
+                .sweeps
+                .iter()
+                .filter(|p| p.sweep == n)
+                .filter_map(|p| {
+                    p.runs[e]
+                        .as_ref()
+                        .ok()
+                        .map(|st| (p.value, st.secs_per_sample()))
+                })
+                .collect();
+            let lo = t.iter().min_by(|a, b| a.1.total_cmp(&b.1));
+            let hi = t.iter().max_by(|a, b| a.1.total_cmp(&b.1));
+            if let (Some(lo), Some(hi)) = (lo, hi) {
+                let g = hi.1 / lo.1;
+                if growth.as_ref().is_none_or(|x| g > x.0) {
+                    growth = Some((
+                        g,
+                        format!(
+                            "{n}: {:.0} ns at {} to {:.0} ns at {}",
+                            lo.1 * 1e9,
+                            lo.0,
+                            hi.1 * 1e9,
+                            hi.0
+                        ),
+                    ));
+                }
+            }
+        }
+        let _ = writeln!(
+            o,
+            "- **Sweeps, {name}**: {}; largest {} at the fixed budget: {}{}{}.",
+            if bad.is_empty() {
+                "no NaN/Inf/negative values".to_string()
+            } else {
+                format!("**invalid values** at {}", bad.join(", "))
+            },
+            if e == APPROX {
+                "relative error (bias)"
+            } else {
+                "relative RMSE"
+            },
+            errs.iter()
+                .take(4)
+                .map(|(x, w)| format!("{w} ({:.0}%)", 100.0 * x))
+                .collect::<Vec<_>>()
+                .join(", "),
+            if fails.is_empty() {
+                String::new()
+            } else {
+                format!("; did not run at {} points", fails.len())
+            },
+            growth.map_or(String::new(), |(g, w)| format!(
+                "; cost per call grows most along {w} ({g:.1}×)"
+            ))
+        );
+        if !nonzero.is_empty() {
+            let _ = writeln!(
+                o,
+                "  **Non-zero where both unbiased estimators give exactly 0** (wi or wo below the perturbed \
+                 shading normal): {}.",
+                nonzero.join(", ")
+            );
+        }
+    }
+}
+
+/// Geometric mean, range and the cases below 1x of per-channel ratios.
+struct RatioSummary {
+    pub n: usize,
+    pub geo: f64,
+    pub lo: (f64, String),
+    pub hi: (f64, String),
+    /// (lowest channel, case) of the cases with a channel below 1.
+    pub below: Vec<(f64, String)>,
+    pub cases: usize,
+}
+
+fn summarise(r: &Report, ratio: impl Fn(&Case) -> Option<[f64; 3]>) -> Option<RatioSummary> {
+    let mut logs = Vec::new();
+    let mut lo = (f64::INFINITY, String::new());
+    let mut hi = (0.0, String::new());
+    let mut below = Vec::new();
+    let mut cases = 0;
+    for c in r.cases {
+        let Some(x) = ratio(c) else {
+            continue;
+        };
+        cases += 1;
+        let mut m = f64::INFINITY;
+        for (ch, &v) in x.iter().enumerate() {
+            if !(v.is_finite() && v > 0.0) {
+                continue;
+            }
+            logs.push(v.ln());
+            m = m.min(v);
+            let what = format!("{} / {} / {}", c.material, c.pair.name, ["R", "G", "B"][ch]);
+            if v < lo.0 {
+                lo = (v, what.clone());
+            }
+            if v > hi.0 {
+                hi = (v, what);
+            }
+        }
+        if m < 1.0 {
+            below.push((m, format!("{} / {}", c.material, c.pair.name)));
+        }
+    }
+    if logs.is_empty() {
+        return None;
+    }
+    below.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Some(RatioSummary {
+        n: logs.len(),
+        geo: (logs.iter().sum::<f64>() / logs.len() as f64).exp(),
+        lo,
+        hi,
+        below,
+        cases,
+    })
+}
+
+/// The findings against the two baselines, and the issue-9 target (at least 1x the better
+/// baseline on every channel, at least 2x on the geometric mean).
+fn baseline_findings(r: &Report) -> String {
+    let mut o = String::new();
+    let list = |b: &[(f64, String)]| {
+        b.iter()
+            .take(10)
+            .map(|(m, w)| format!("{w} ({m:.2}×)"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    match summarise(r, Case::eff_ratio_best) {
+        Some(t) => {
+            let met = t.below.is_empty() && t.geo >= 2.0;
+            let _ = writeln!(
+                o,
+                "- **Target (ours ≥ 1× the efficiency of the better baseline on every material, direction pair and \
+                 channel, and ≥ 2× on the geometric mean): {}** Geometric mean {:.2}× over {} channel cases; {} of \
+                 {} cases have a channel below 1×{}.",
+                if met { "met." } else { "not met." },
+                t.geo,
+                t.n,
+                t.below.len(),
+                t.cases,
+                if t.below.is_empty() {
+                    String::new()
+                } else {
+                    format!(": {}", list(&t.below))
+                }
+            );
+        }
+        None => {
+            let _ = writeln!(
+                o,
+                "- **Target (ours ≥ 1× the better baseline everywhere, ≥ 2× on the geometric mean): not measured** — \
+                 a baseline did not run."
+            );
+        }
+    }
+    for b in BASELINES {
+        if let Some(t) = summarise(r, |c| c.eff_ratio(b)) {
+            let _ = writeln!(
+                o,
+                "- **Against {} ({})**: efficiency ratio geometric mean {:.2}×, from {:.2}× ({}) to {:.2}× ({}); \
+                 a channel below 1× on {} of {} cases.",
+                SHORT[b],
+                ESTIMATORS[b].1,
+                t.geo,
+                t.lo.0,
+                t.lo.1,
+                t.hi.0,
+                t.hi.1,
+                t.below.len(),
+                t.cases
+            );
+        }
+    }
+    o
+}

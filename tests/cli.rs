@@ -31,10 +31,7 @@ fn layered(args: &[&str]) -> Out {
 }
 
 fn example(name: &str) -> String {
-    format!(
-        "{}/materials/{name}.json",
-        env!("CARGO_MANIFEST_DIR")
-    )
+    format!("{}/materials/{name}.json", env!("CARGO_MANIFEST_DIR"))
 }
 
 /// Writes `text` to a file of this test's own under the target's temporary directory.

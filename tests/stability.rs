@@ -8,7 +8,8 @@
 //! - the unbiased estimators (ours, GHZ18's bidirectional one and pbrt-v4's random walk) agree
 //!   within 4.5σ per channel on every material of `bench/materials/` at one direction pair.
 //!
-//! The sweep stacks are the ones of `src/bin/layered-bench.rs` (`sweep_base`).
+//! The sweeps (parameters, values, stacks and directions) are the bench's own, from
+//! `tools/layered-bench/src/sweep_set.rs`.
 
 // Index loops over the three RGB channels.
 #![allow(clippy::needless_range_loop)]
@@ -17,114 +18,55 @@ use std::path::Path;
 
 use glam::Vec3;
 use layered::rng::Sampler;
-use layered::{
-    LayeredEstimator, LayeredLayer, LayeredMaterial, LayeredShadingPoint, LayeredTextureQuery,
-};
+use layered::{LayeredEstimator, LayeredMaterial, LayeredShadingPoint};
 use rayon::prelude::*;
 
 mod common;
 
-const CU_ETA: [f32; 3] = [0.2, 0.924, 1.102];
-const CU_K: [f32; 3] = [3.912, 2.452, 2.142];
+// The sweep definitions live in the bench crate, which depends on this library; a dev-dependency
+// on it would build its chart crates into every test run, so this test includes the one file
+// (it uses only `layered` and std) rather than the crate.
+#[path = "../tools/layered-bench/src/sweep_set.rs"]
+mod sweep_set;
 
-fn dir(theta: f64, phi: f64) -> [f32; 3] {
-    let (t, p) = (theta.to_radians(), phi.to_radians());
-    [
-        (t.sin() * p.cos()) as f32,
-        (t.sin() * p.sin()) as f32,
-        t.cos() as f32,
-    ]
-}
-
-/// Rough coat (α) over a scattering medium (σt, albedo, g 0.3) over rough copper, with
-/// `interfaces` interfaces in all (1: the bare copper).
-fn sweep_base(alpha: f32, sigma_t: f32, albedo: f32, interfaces: usize) -> LayeredMaterial {
-    let mut m = LayeredMaterial::new();
-    if interfaces <= 1 {
-        m.push(LayeredLayer::conductor(CU_ETA, CU_K, 0.1));
-        return m;
-    }
-    m.push(LayeredLayer::dielectric(1.5, alpha));
-    for i in 0..interfaces - 1 {
-        let d = if interfaces == 2 { 1.0 } else { 0.5 };
-        m.push(LayeredLayer::medium(d, [sigma_t; 3], [albedo; 3], 0.3));
-        if i + 2 < interfaces {
-            m.push(LayeredLayer::dielectric(
-                if i % 2 == 0 { 1.3 } else { 1.5 },
-                0.1,
-            ));
-        }
-    }
-    m.push(LayeredLayer::conductor(CU_ETA, CU_K, 0.1));
-    m
-}
-
-/// Texture callback: a fixed normal tilted by `*user` degrees about y.
-unsafe extern "C" fn tilted_normal(
-    user: *mut std::ffi::c_void,
-    _q: *const LayeredTextureQuery,
-    out: *mut f32,
-) {
-    let t = (*(user as *const f32)).to_radians();
-    *out = t.sin();
-    *out.add(1) = 0.0;
-    *out.add(2) = t.cos();
-    *out.add(3) = 1.0;
-}
+use sweep_set::{dir, directions, point, Param, SWEEPS};
 
 struct Point {
     what: String,
+    param: Param,
+    value: f64,
     m: LayeredMaterial,
     wi: [f32; 3],
     wo: [f32; 3],
 }
 
-// The tilt values live for the whole test run (the callback reads them through the user pointer).
-static TILTS: [f32; 7] = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 85.0];
-
+/// Every point of every sweep in order; the incidence sweep also grazes on the exit side.
 fn sweep_points() -> Vec<Point> {
-    let (wi0, wo0) = (dir(30.0, 0.0), dir(30.0, 135.0));
+    let (wi0, _) = directions();
     let mut v = Vec::new();
-    let mut add = |what: String, m: LayeredMaterial, wi, wo| v.push(Point { what, m, wi, wo });
-    for a in [1e-4, 1e-3, 1e-2, 0.05, 0.1, 0.3, 1.0] {
-        add(
-            format!("top roughness {a}"),
-            sweep_base(a, 1.0, 0.8, 2),
-            wi0,
-            wo0,
-        );
-    }
-    for t in [0.0, 30.0, 60.0, 75.0, 85.0, 89.0, 89.9] {
-        let m = sweep_base(0.1, 1.0, 0.8, 2);
-        add(format!("incidence {t}"), m, dir(t, 0.0), wo0);
-        // Grazing on the other side too.
-        add(format!("exitance {t}"), m, wi0, dir(t, 135.0));
-    }
-    for s in [1e-3, 1e-2, 0.1, 1.0, 10.0, 100.0, 1000.0] {
-        add(
-            format!("optical depth {s}"),
-            sweep_base(0.1, s, 0.8, 2),
-            wi0,
-            wo0,
-        );
-    }
-    for a in [0.0, 0.5, 0.8, 0.9, 0.95, 0.99, 0.999] {
-        add(format!("albedo {a}"), sweep_base(0.1, 1.0, a, 2), wi0, wo0);
-    }
-    for k in [1, 2, 3, 4, 6, 8, 12, 16] {
-        add(
-            format!("{k} interfaces"),
-            sweep_base(0.1, 1.0, 0.8, k),
-            wi0,
-            wo0,
-        );
-    }
-    for t in &TILTS {
-        let mut m = sweep_base(0.1, 1.0, 0.8, 2);
-        m.texture_fn = Some(tilted_normal);
-        m.texture_user = t as *const f32 as *mut std::ffi::c_void;
-        m.layers[0].normal_map = 1;
-        add(format!("normal-map tilt {t}"), m, wi0, wo0);
+    for sweep in &SWEEPS {
+        for (i, value) in sweep.values.iter().enumerate() {
+            let (m, wi, wo) = point(sweep, i);
+            v.push(Point {
+                what: format!("{} {value}", sweep.name),
+                param: sweep.param,
+                value: *value,
+                m,
+                wi,
+                wo,
+            });
+            if sweep.param == Param::Incidence {
+                // Grazing on the other side too.
+                v.push(Point {
+                    what: format!("exitance angle (deg) {value}"),
+                    param: sweep.param,
+                    value: *value,
+                    m,
+                    wi: wi0,
+                    wo: dir(*value, 135.0),
+                });
+            }
+        }
     }
     v
 }
@@ -192,8 +134,8 @@ fn ours_is_finite_non_negative_and_bounded_across_the_sweeps() {
             // model) is a walk on the tilted facet and its mirror, each hit estimated by next
             // events on the glossy facet, and the strategies that divide by an exact density
             // use its single-scattering paths: measured 0.13 at 45, 0.19 at 75, 0.11 at 85.
-            let tilted = ["normal-map tilt 45", "normal-map tilt 60", "normal-map tilt 75"];
-            let max_rse = if p.what == "normal-map tilt 85" || tilted.contains(&p.what.as_str()) {
+            let tilted = p.param == Param::NormalMapTilt && p.value >= 45.0;
+            let max_rse = if tilted {
                 2.5 * MAX_RSE
             } else {
                 MAX_RSE

@@ -3,7 +3,7 @@
 //! ns per single call; and the fixed cost of a small batch on a kept pool against building a
 //! rayon pool for every call (why `src/pool.rs` keeps pools).
 //!
-//! `cargo bench --bench batch` (about 30 s). Times are medians of 7 repetitions of wall time;
+//! `cargo bench -p layered-bench --bench batch` (about 30 s). Times are medians of 7 repetitions of wall time;
 //! on a loaded machine the multi-thread rows say little.
 
 use std::hint::black_box;

@@ -2,9 +2,10 @@
 //! `layered_pdf`, and the per-sample variance of `layered_eval`, for a few materials and
 //! direction pairs.
 //!
-//! Run with `cargo bench --bench estimators` (about 1-2 minutes on one core) or
-//! `LAYERED_BENCH_QUICK=1 cargo bench --bench estimators` (about 10 s). An optional argument
-//! filters the cases by substring of the material name: `cargo bench -- conductor`.
+//! Run with `cargo bench -p layered-bench --bench estimators` (about 1-2 minutes on one core)
+//! or `LAYERED_BENCH_QUICK=1 cargo bench -p layered-bench --bench estimators` (about 10 s). An
+//! optional argument filters the cases by substring of the material name:
+//! `cargo bench -p layered-bench --bench estimators -- conductor`.
 //!
 //! Method: everything runs on the calling thread. Each function is warmed up, then timed in
 //! `reps` repetitions of `calls` calls each (`calls` calibrated so that one repetition takes a
@@ -28,6 +29,7 @@ use layered::{
     LayeredError, LayeredEvalStats, LayeredLayer, LayeredMaterial, LayeredParam, LayeredSample,
     LayeredShadingPoint, LayeredStatus,
 };
+use layered_bench::clock::thread_cpu_seconds;
 
 /// Knobs of one run.
 struct Config {
@@ -145,34 +147,6 @@ fn directions() -> Vec<(&'static str, [f32; 3], [f32; 3])> {
         // 90 degrees of azimuth away from the mirror plane.
         ("off-specular 30/45", dir(30.0, 0.0), dir(45.0, 90.0)),
     ]
-}
-
-/// CPU time consumed by the calling thread, in seconds, where the platform has such a clock:
-/// unlike wall time it does not count the time other processes hold the core (the benchmark
-/// machine may be shared). Falls back to wall time elsewhere.
-#[cfg(all(target_os = "linux", target_pointer_width = "64"))]
-fn thread_cpu_seconds() -> Option<f64> {
-    #[repr(C)]
-    struct Timespec {
-        tv_sec: i64,
-        tv_nsec: i64,
-    }
-    extern "C" {
-        fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
-    }
-    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
-    let mut ts = Timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec (64-bit Linux layout).
-    let ok = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) } == 0;
-    ok.then_some(ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9)
-}
-
-#[cfg(not(all(target_os = "linux", target_pointer_width = "64")))]
-fn thread_cpu_seconds() -> Option<f64> {
-    None
 }
 
 fn cpu_clock_available() -> bool {
@@ -708,7 +682,8 @@ fn main() {
 
     let dir = std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target"))
+        // The workspace's target directory, two levels above this crate.
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target"))
         .join("bench");
     let path = dir.join("estimators.csv");
     match std::fs::create_dir_all(&dir).and_then(|_| std::fs::write(&path, csv(&rows, &cfg))) {

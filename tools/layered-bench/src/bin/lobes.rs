@@ -1,7 +1,7 @@
 //! Lobes and cost of materials with anisotropic (SGGX) media, for docs/anisotropic_media.md.
 //!
 //! ```sh
-//! cargo run --release --example lobes -- [--quick] [--out DIR] MATERIAL.json...
+//! cargo run --release -p layered-bench --bin lobes -- [--quick] [--out DIR] MATERIAL.json...
 //! ```
 //!
 //! For each material: `f |cos wo|` in the plane of incidence at two incidence angles, with the
@@ -17,18 +17,10 @@ use std::time::Instant;
 use layered::api;
 use layered::json::material_from_json;
 use layered::*;
+use layered_bench::dir;
 
 const INCIDENCE: [f64; 2] = [30.0, 70.0];
 const PLANES: [(f64, &str); 2] = [(0.0, "along the tangent (x)"), (90.0, "across it (y)")];
-
-fn dir(theta: f64, phi: f64) -> [f32; 3] {
-    let (t, p) = (theta.to_radians(), phi.to_radians());
-    [
-        (t.sin() * p.cos()) as f32,
-        (t.sin() * p.sin()) as f32,
-        t.cos() as f32,
-    ]
-}
 
 /// The material with every SGGX medium made isotropic (S = identity).
 fn isotropic(m: &LayeredMaterial) -> LayeredMaterial {

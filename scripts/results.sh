@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Regenerates docs/results.md and docs/results/ (CSV, SVG and PNG charts, the image-space
-# comparison) in one go: builds liblayered, layered-bench and the Embree host, renders the demo
-# scene with each estimator at equal time against a long reference, then runs layered-bench.
+# comparison) in one go: builds liblayered, layered-bench (tools/layered-bench) and the Embree
+# host, renders the demo scene with each estimator at equal time against a long reference, then
+# runs layered-bench.
 #
 #   scripts/results.sh            # full: about an hour on 2 cores (20 materials, 3 Monte Carlo estimators)
 #   scripts/results.sh --quick    # a few minutes, noisy numbers (a smoke run)
@@ -15,7 +16,11 @@ cd "$(dirname "$0")/.."
 quick=""
 bench_args=()
 for a in "$@"; do
-    if [ "$a" = "--quick" ]; then quick="--quick"; else bench_args+=("$a"); fi
+    case "$a" in
+        -h|--help) sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        --quick) quick="--quick" ;;
+        *) bench_args+=("$a") ;;
+    esac
 done
 
 scripts/deps.sh
@@ -29,10 +34,9 @@ if [ -z "${LAYERED_FONT:-}" ] && [ ! -f "$font" ]; then
         { $sudo apt-get update && $sudo apt-get install -y --no-install-recommends fonts-dejavu-core; }
 fi
 
-# The bench binary first: the plain build after it leaves target/release/liblayered.a without the
-# chart crates for the host to link.
-cargo build --release --features bench-tools --bin layered-bench
-cargo build --release
+# The library (liblayered.a for the host) and the bench (tools/layered-bench, the only crate with
+# the chart dependencies) in one build.
+cargo build --release --workspace
 make -C c_examples/pathtracer
 
 if [ -n "$quick" ]; then

@@ -1,7 +1,7 @@
 //! Worker threads for the batch calls: a few rayon pools kept between calls, keyed by thread
 //! count. Building one spawns its threads, which costs more than a small batch itself
-//! (`cargo bench --bench batch`: a 16-row eval batch took 28 us on a kept 2-thread pool and
-//! 87 us with a pool built for the call). These pools are the library's only global state;
+//! (`cargo bench -p layered-bench --bench batch`: a 16-row eval batch took 28 us on a kept
+//! 2-thread pool and 87 us with a pool built for the call). These pools are the library's only global state;
 //! results never depend on them.
 
 use std::sync::{Arc, Mutex, OnceLock};

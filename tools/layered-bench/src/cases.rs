@@ -9,6 +9,7 @@ use crate::inputs::{with_estimator, Material, Pair};
 use crate::measure::{approx_run, available, curve, long_run, Approx, CurvePoint};
 use crate::stats::{agreement, combine, rel_sq_err, Stats};
 
+/// Everything measured on one material at one direction pair.
 #[derive(Clone, Debug)]
 pub struct Case {
     pub material: String,
@@ -70,6 +71,8 @@ impl Case {
     }
 }
 
+/// The cases of one material: long runs and references for every pair first, then the curves
+/// (their largest N set by the curve budget on the slowest pair), then the approximate runs.
 pub fn run_material(cfg: &Config, mat: &Material, pairs: &[Pair], seed_base: u64) -> Vec<Case> {
     let ms: Vec<LayeredMaterial> = ESTIMATORS
         .iter()

@@ -13,18 +13,21 @@ use crate::estimators::{APPROX, ESTIMATORS, MC};
 use crate::inputs::Material;
 use crate::sweeps::SweepPoint;
 
+/// A plotters error as text.
 pub fn s<E: std::fmt::Debug>(e: E) -> String {
     format!("{e:?}")
 }
 
-pub const COLORS: [RGBColor; 4] = [
+/// Line colours per estimator (colour-blind safe).
+const COLORS: [RGBColor; 4] = [
     RGBColor(0, 114, 178),
     RGBColor(213, 94, 0),
     RGBColor(204, 121, 167),
     RGBColor(0, 158, 115),
 ];
 
-pub struct Panel {
+/// One panel of a chart.
+struct Panel {
     pub title: String,
     /// (estimator index, points) lines.
     pub lines: Vec<(usize, Vec<(f64, f64)>)>,
@@ -33,7 +36,8 @@ pub struct Panel {
     pub xlog: bool,
 }
 
-pub fn bounds(panels: &[Panel], pick: impl Fn(&(f64, f64)) -> f64) -> (f64, f64) {
+/// Range of the positive finite values `pick` takes over the panels, with a factor-2 margin.
+fn bounds(panels: &[Panel], pick: impl Fn(&(f64, f64)) -> f64) -> (f64, f64) {
     let mut lo = f64::INFINITY;
     let mut hi = f64::NEG_INFINITY;
     for p in panels {
@@ -58,7 +62,7 @@ pub fn bounds(panels: &[Panel], pick: impl Fn(&(f64, f64)) -> f64) -> (f64, f64)
 
 /// Log-log panels: one per material (or sweep), one line per estimator.
 #[allow(clippy::too_many_arguments)]
-pub fn draw_panels<DB: DrawingBackend>(
+fn draw_panels<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
     panels: &[Panel],
@@ -171,7 +175,8 @@ where
     Ok(())
 }
 
-pub fn fmt_tick(v: f64) -> String {
+/// Tick label: plain decimals in [0.01, 10⁴), else exponent form.
+fn fmt_tick(v: f64) -> String {
     if v == 0.0 {
         "0".into()
     } else if v.abs() >= 1e-2 && v.abs() < 1e4 {
@@ -182,8 +187,9 @@ pub fn fmt_tick(v: f64) -> String {
     }
 }
 
+/// Writes `<out>/<stem>.svg` and `.png` with the same panels.
 #[allow(clippy::too_many_arguments)]
-pub fn chart(
+fn chart(
     out: &Path,
     stem: &str,
     title: &str,
@@ -217,6 +223,7 @@ pub fn chart(
     )
 }
 
+/// Registers the TrueType font of the chart text: `--font`, `$LAYERED_FONT` or DejaVu Sans.
 pub fn load_font(cfg: &Config) -> Result<(), String> {
     let candidates: Vec<PathBuf> = cfg
         .font

@@ -29,7 +29,8 @@ pub struct Config {
     pub font: Option<PathBuf>,
 }
 
-pub fn usage() -> ! {
+/// Prints the usage and exits with status 1.
+fn usage() -> ! {
     eprintln!(
         "usage: layered-bench [--quick] [--scale X] [--out DIR] [--md FILE] [--images DIR] [--only SUBSTR]\n\
          \x20                    [--materials DIR] [--directions FILE] [--skip-sweeps] [--font TTF]\n\
@@ -42,7 +43,13 @@ pub fn usage() -> ! {
     std::process::exit(1)
 }
 
+/// The configuration from the command line (`--quick` overrides the run times).
 pub fn parse_args() -> Config {
+    parse(std::env::args().skip(1))
+}
+
+/// The configuration from these arguments (the program name left out).
+pub fn parse(mut args: impl Iterator<Item = String>) -> Config {
     let mut c = Config {
         quick: false,
         long_secs: 2.0,
@@ -61,7 +68,6 @@ pub fn parse_args() -> Config {
         font: None,
         scale: 1.0,
     };
-    let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut val = || args.next().unwrap_or_else(|| usage());
         match a.as_str() {

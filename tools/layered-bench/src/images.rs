@@ -11,7 +11,9 @@ use crate::cli::Config;
 use crate::estimators::ESTIMATORS;
 use crate::tables::write;
 
+/// The rows per estimator and a note on the reference, or why the comparison failed.
 pub type ImageResult = Result<(Vec<ImageRow>, Option<String>), String>;
+/// An RGB float image.
 pub struct Pfm {
     pub w: usize,
     pub h: usize,
@@ -19,6 +21,7 @@ pub struct Pfm {
     pub px: Vec<f32>,
 }
 
+/// Reads an RGB PFM file (either byte order).
 pub fn read_pfm(path: &Path) -> Result<Pfm, String> {
     let b = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
     // Header: three whitespace-separated tokens after "PF", then one whitespace byte.
@@ -69,6 +72,7 @@ pub fn read_pfm(path: &Path) -> Result<Pfm, String> {
     Ok(Pfm { w, h, px })
 }
 
+/// One render against the reference.
 #[derive(Clone, Debug)]
 pub struct ImageRow {
     pub estimator: String,
@@ -81,7 +85,8 @@ pub struct ImageRow {
     pub mse_corrected: f64,
 }
 
-pub fn srgb(x: f32) -> u8 {
+/// sRGB encoding of a linear value, clamped to [0, 1].
+fn srgb(x: f32) -> u8 {
     let x = x.max(0.0);
     let v = if x <= 0.003_130_8 {
         12.92 * x
@@ -92,7 +97,7 @@ pub fn srgb(x: f32) -> u8 {
 }
 
 /// Log-scaled false colour (black - blue - red - yellow - white) of t in [0, 1].
-pub fn heat(t: f64) -> RGBColor {
+fn heat(t: f64) -> RGBColor {
     let stops = [
         (0.0, (0.0, 0.0, 0.0)),
         (0.25, (0.1, 0.1, 0.6)),

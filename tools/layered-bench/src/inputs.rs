@@ -7,6 +7,7 @@ use layered::ffi::layered_material_from_json;
 use layered::{LayeredError, LayeredEstimator, LayeredMaterial, LayeredStatus};
 use layered_bench::dir;
 
+/// A direction pair of `bench/directions.json`.
 #[derive(Clone, Debug)]
 pub struct Pair {
     pub name: String,
@@ -17,6 +18,7 @@ pub struct Pair {
     pub wo_deg: [f64; 2],
 }
 
+/// The pairs of a directions file (`{"pairs": [{"name", "wi": [θ, φ], "wo": [θ, φ]}]}`).
 pub fn load_pairs(path: &Path) -> Vec<Pair> {
     let text = std::fs::read_to_string(path)
         .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
@@ -42,6 +44,7 @@ pub fn load_pairs(path: &Path) -> Vec<Pair> {
         .collect()
 }
 
+/// A bench material: its name (the file stem), file, descriptor and one-line summary.
 pub struct Material {
     pub name: String,
     pub file: String,
@@ -49,6 +52,7 @@ pub struct Material {
     pub summary: String,
 }
 
+/// The `*.json` materials of `dir` in name order, those whose name contains `only` when given.
 pub fn load_materials(dir: &Path, only: Option<&str>) -> Vec<Material> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
         .unwrap_or_else(|e| panic!("cannot read {}: {e}", dir.display()))
@@ -95,7 +99,7 @@ pub fn load_materials(dir: &Path, only: Option<&str>) -> Vec<Material> {
 }
 
 /// One line per stack: "dielectric 1.5 a0.001 / medium t1 s[..] a[..] / diffuse [..]".
-pub fn describe(m: &LayeredMaterial) -> String {
+fn describe(m: &LayeredMaterial) -> String {
     let v3 = |v: [f32; 3]| {
         if v[0] == v[1] && v[1] == v[2] {
             format!("{}", v[0])
@@ -137,6 +141,7 @@ pub fn describe(m: &LayeredMaterial) -> String {
         .join(" / ")
 }
 
+/// The material with its estimator set to `e`.
 pub fn with_estimator(m: &LayeredMaterial, e: LayeredEstimator) -> LayeredMaterial {
     let mut m = *m;
     m.estimator = e as u32;

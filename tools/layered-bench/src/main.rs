@@ -53,6 +53,8 @@ mod stats;
 mod sweeps;
 mod table1;
 mod tables;
+#[cfg(test)]
+mod tests;
 
 use cases::{run_material, Case};
 use estimators::BASELINES;

@@ -15,7 +15,8 @@ use crate::cli::Config;
 use crate::inputs::Pair;
 use crate::stats::{rel_sq_err, Stats};
 
-pub fn eval1(
+/// One `layered_eval` call (one path), inputs and output through `black_box`.
+fn eval1(
     m: &LayeredMaterial,
     wi: &[f32; 3],
     wo: &[f32; 3],
@@ -41,7 +42,8 @@ pub fn eval1(
     }
 }
 
-pub fn eval_n(
+/// One `layered_eval_ex` call of `n` paths.
+fn eval_n(
     m: &LayeredMaterial,
     wi: &[f32; 3],
     wo: &[f32; 3],
@@ -104,6 +106,7 @@ pub fn available(m: &LayeredMaterial, pair: &Pair) -> Result<(), LayeredStatus> 
     eval1(m, &pair.wi, &pair.wo, 1).map(|_| ())
 }
 
+/// One point of an RMSE-vs-time curve.
 #[derive(Clone, Debug)]
 pub struct CurvePoint {
     pub n: u32,
@@ -113,6 +116,8 @@ pub struct CurvePoint {
     pub rel_mse: f64,
 }
 
+/// The RMSE-vs-time curve: `cfg.reps` independent `layered_eval_ex` calls at every sample count
+/// up to `max_n`, timed together, against `reference`.
 pub fn curve(
     cfg: &Config,
     m: &LayeredMaterial,
@@ -144,12 +149,14 @@ pub fn curve(
     Ok(out)
 }
 
+/// The approximate estimator: its (deterministic) value and CPU seconds per call.
 #[derive(Clone, Debug, Default)]
 pub struct Approx {
     pub f: [f64; 3],
     pub secs: f64,
 }
 
+/// The approximate estimator's value, and its cost over `secs` of calls (at least 64).
 pub fn approx_run(m: &LayeredMaterial, pair: &Pair, secs: f64) -> Result<Approx, LayeredStatus> {
     let f = eval1(m, &pair.wi, &pair.wo, 0)?;
     let t0 = cpu_now();

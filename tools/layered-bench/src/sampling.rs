@@ -19,6 +19,7 @@ pub struct SampleStats {
     pub ns: f64,
 }
 
+/// `n` `layered_sample` calls (seeds 0..n) at incidence `theta` (degrees, azimuth 0).
 pub fn sample_stats(mat: &Material, theta: f64, n: u64) -> SampleStats {
     let wi = dir(theta, 0.0);
     let p = LayeredShadingPoint::default();

@@ -62,6 +62,7 @@ pub enum Param {
     NormalMapTilt,
 }
 
+/// One sweep: the parameter, its name and its values.
 pub struct Sweep {
     pub param: Param,
     /// The name in the bench's tables, CSV and charts.

@@ -9,6 +9,7 @@ use crate::inputs::with_estimator;
 use crate::measure::raw_run;
 use crate::stats::{combine, rel_sq_err, rel_var, Stats};
 
+/// One point of a sweep: its reference and every estimator's fixed-budget run.
 #[derive(Clone, Debug)]
 pub struct SweepPoint {
     pub sweep: &'static str,
@@ -35,6 +36,7 @@ impl SweepPoint {
     }
 }
 
+/// Every point of every sweep of [`SWEEPS`], in order (progress on stderr).
 pub fn run_sweeps(cfg: &Config) -> Vec<SweepPoint> {
     let mut out = Vec::new();
     for (si, sweep) in SWEEPS.iter().enumerate() {

@@ -50,6 +50,7 @@ pub struct Table1 {
     pub speedup: f64,
 }
 
+/// The Table-1 row of a material against baseline `base`, when both curves exist.
 pub fn table1(material: &str, cases: &[&Case], base: usize) -> Option<Table1> {
     let (u, b) = (material_curve(cases, UNI), material_curve(cases, base));
     if u.is_empty() || b.is_empty() {

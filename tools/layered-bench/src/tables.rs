@@ -8,6 +8,7 @@ use crate::estimators::{BASELINES, ESTIMATORS, MC};
 use crate::sweeps::SweepPoint;
 use crate::table1::Table1;
 
+/// Writes a file, creating its directory; panics with the path on failure.
 pub fn write(path: &Path, text: &str) {
     if let Some(d) = path.parent() {
         std::fs::create_dir_all(d).ok();
@@ -15,10 +16,12 @@ pub fn write(path: &Path, text: &str) {
     std::fs::write(path, text).unwrap_or_else(|e| panic!("cannot write {}: {e}", path.display()));
 }
 
+/// Three values in exponent form, comma-separated.
 pub fn f3(v: [f64; 3]) -> String {
     v.map(|x| format!("{x:.6e}")).join(",")
 }
 
+/// `cases.csv`: every number per material and direction pair.
 pub fn cases_csv(cases: &[Case]) -> String {
     let mut o = String::from(
         "material,pair,wi_theta,wi_phi,wo_theta,wo_phi,ref_r,ref_g,ref_b,ref_se_r,ref_se_g,ref_se_b,agree",
@@ -108,6 +111,7 @@ pub fn cases_csv(cases: &[Case]) -> String {
     o
 }
 
+/// `curves.csv`: the RMSE-vs-time points per case and estimator.
 pub fn curves_csv(cases: &[Case]) -> String {
     let mut o =
         String::from("material,pair,estimator,samples,seconds_per_estimate,rel_mse,rel_rmse\n");
@@ -131,6 +135,7 @@ pub fn curves_csv(cases: &[Case]) -> String {
     o
 }
 
+/// `sweeps.csv`: every sweep point per estimator.
 pub fn sweeps_csv(points: &[SweepPoint]) -> String {
     let mut o = String::from(
         "sweep,value,ref_r,ref_g,ref_b,estimator,status,samples,ns_per_sample,mean_r,mean_g,mean_b,\
@@ -172,6 +177,7 @@ pub fn sweeps_csv(points: &[SweepPoint]) -> String {
     o
 }
 
+/// `table1.csv`: the Table-1 rows.
 pub fn table1_csv(rows: &[Table1]) -> String {
     let mut o = String::from(
         "material,baseline,target_seconds,ours_samples,baseline_samples_equal_time,mse_ratio_baseline_over_ours,\

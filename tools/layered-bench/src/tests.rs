@@ -1,0 +1,165 @@
+//! The bench's own checks: the page keeps its sections in order and the CSV rows their
+//! columns, on a tiny real run (one material, one pair, a few milliseconds per estimator);
+//! the PFM reader and the log-log interpolation on known inputs.
+
+use std::io::Write as _;
+
+use layered::{LayeredLayer, LayeredMaterial};
+
+use crate::cases::{run_material, Case};
+use crate::cli::parse;
+use crate::estimators::BASELINES;
+use crate::images::read_pfm;
+use crate::inputs::{Material, Pair};
+use crate::report::{markdown, Report};
+use crate::sampling::sample_stats;
+use crate::table1::{loglog_interp, table1};
+use crate::tables::{cases_csv, curves_csv, table1_csv};
+use layered_bench::dir;
+
+fn tiny_run() -> (crate::cli::Config, Vec<Material>, Vec<Pair>, Vec<Case>) {
+    let args = [
+        "--quick",
+        "--md",
+        "docs/results.md",
+        "--out",
+        "docs/results",
+    ];
+    let mut cfg = parse(args.iter().map(|s| s.to_string()));
+    (cfg.long_secs, cfg.curve_secs, cfg.reps) = (0.01, 0.01, 4);
+    let mut m = LayeredMaterial::new();
+    m.push(LayeredLayer::dielectric(1.5, 0.1));
+    m.push(LayeredLayer::diffuse([0.6, 0.4, 0.2]));
+    let mat = Material {
+        name: "coated".into(),
+        file: "coated.json".into(),
+        m,
+        summary: "coat over diffuse".into(),
+    };
+    let pair = Pair {
+        name: "oblique".into(),
+        wi: dir(60.0, 0.0),
+        wo: dir(40.0, 180.0),
+        wi_deg: [60.0, 0.0],
+        wo_deg: [40.0, 180.0],
+    };
+    let cases = run_material(&cfg, &mat, std::slice::from_ref(&pair), 1 << 52);
+    (cfg, vec![mat], vec![pair], cases)
+}
+
+#[test]
+fn the_page_keeps_its_sections_and_the_csv_rows_their_columns() {
+    let (cfg, materials, pairs, cases) = tiny_run();
+    assert_eq!(cases.len(), 1);
+    let c = &cases[0];
+    assert!(c.failed.iter().all(Option::is_none), "{:?}", c.failed);
+    assert!(c.long.iter().all(Option::is_some) && c.approx.is_some());
+    let refs: Vec<&Case> = cases.iter().collect();
+    let t1: Vec<_> = BASELINES
+        .iter()
+        .filter_map(|&b| table1("coated", &refs, b))
+        .collect();
+    assert_eq!(t1.len(), 2);
+    let samples = vec![sample_stats(&materials[0], 0.0, 1000)];
+    let r = Report {
+        cfg: &cfg,
+        materials: &materials,
+        pairs: &pairs,
+        cases: &cases,
+        t1: &t1,
+        sweeps: &[],
+        images: None,
+        samples,
+        seconds: 1.0,
+        charts: vec!["error_vs_time".into()],
+    };
+    let md = markdown(&r);
+    let headings: Vec<&str> = md.lines().filter(|l| l.starts_with('#')).collect();
+    assert_eq!(
+        headings,
+        [
+            "# Speed and accuracy of the layered estimators",
+            "## Findings (from the numbers below)",
+            "## Table 1: ours against each baseline, per material",
+            "### Against GHZ18 (bidirectional)",
+            "### Against RW (random_walk)",
+            "## Efficiency per channel",
+            "## Error against time",
+            "## Approximate estimator: bias and cost",
+            "## Image space: the demo scene through the C host",
+            "## layered_sample: absorbed samples and weight variance",
+            "## References and the agreement check",
+            "## Materials and direction pairs",
+        ]
+    );
+    // The page sits in docs/, the charts in docs/results/.
+    assert!(
+        md.contains("![error_vs_time](results/error_vs_time.svg)"),
+        "{md}"
+    );
+    // Every table row has as many cells as its header (the line above a `|---` line).
+    let lines: Vec<&str> = md.lines().collect();
+    let mut cells = 0;
+    for (i, l) in lines.iter().enumerate() {
+        if !l.starts_with('|') || l.starts_with("|---") {
+            continue;
+        }
+        let n = l.matches(" | ").count();
+        if lines
+            .get(i + 1)
+            .is_some_and(|next| next.starts_with("|---"))
+        {
+            cells = n;
+        } else {
+            assert_eq!(n, cells, "row {l}");
+        }
+    }
+    for csv in [cases_csv(&cases), curves_csv(&cases), table1_csv(&t1)] {
+        let mut lines = csv.lines();
+        let n = lines.next().unwrap().split(',').count();
+        for l in lines {
+            assert_eq!(l.split(',').count(), n, "{l}");
+        }
+    }
+}
+
+#[test]
+fn pfm_reads_either_byte_order_top_row_first() {
+    let dir = std::env::temp_dir().join(format!("layered-bench-pfm-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // 2 x 2, rows stored bottom to top: bottom row pixels 1, 2; top row 3, 4.
+    let px = [1.0f32, 2.0, 3.0, 4.0];
+    for (scale, name) in [(-1.0, "le.pfm"), (1.0, "be.pfm")] {
+        let mut f = std::fs::File::create(dir.join(name)).unwrap();
+        write!(f, "PF\n2 2\n{scale}\n").unwrap();
+        for v in px {
+            for _ in 0..3 {
+                let b = if scale < 0.0 {
+                    v.to_le_bytes()
+                } else {
+                    v.to_be_bytes()
+                };
+                f.write_all(&b).unwrap();
+            }
+        }
+        drop(f);
+        let img = read_pfm(&dir.join(name)).unwrap();
+        assert_eq!((img.w, img.h), (2, 2));
+        let firsts: Vec<f32> = img.px.chunks(3).map(|c| c[0]).collect();
+        assert_eq!(firsts, [3.0, 4.0, 1.0, 2.0], "{name}");
+    }
+    std::fs::write(dir.join("short.pfm"), "PF\n2 2\n-1.0\n\0\0").unwrap();
+    assert!(read_pfm(&dir.join("short.pfm")).is_err());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn loglog_interpolation_is_exact_on_power_laws() {
+    // y = 3 / x: inside the points, and extended with slope -1 outside them.
+    let pts: Vec<(f64, f64)> = [1.0, 4.0, 16.0].iter().map(|&x| (x, 3.0 / x)).collect();
+    for x in [0.5, 1.0, 2.0, 10.0, 16.0, 100.0] {
+        let y = loglog_interp(&pts, x, -1.0);
+        assert!((y - 3.0 / x).abs() < 1e-12 * (3.0 / x), "x {x}: {y}");
+    }
+    assert!(loglog_interp(&[], 1.0, -1.0).is_nan());
+}

@@ -682,8 +682,15 @@ fn main() {
 
     let dir = std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
-        // The workspace's target directory, two levels above this crate.
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target"))
+        // The workspace's target directory, two levels above this crate (tools/layered-bench).
+        .unwrap_or_else(|| {
+            let crate_dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+            crate_dir
+                .ancestors()
+                .nth(2)
+                .unwrap_or(&crate_dir)
+                .join("target")
+        })
         .join("bench");
     let path = dir.join("estimators.csv");
     match std::fs::create_dir_all(&dir).and_then(|_| std::fs::write(&path, csv(&rows, &cfg))) {

@@ -7,8 +7,8 @@ use crate::cases::Case;
 use crate::estimators::{APPROX, BASELINES, BI, ESTIMATORS, RW, SHORT, UNI};
 use crate::stats::rel_var;
 
-/// ## Findings: the targets against the baselines, the approximate estimator, the noisiest
-/// cases, the sweeps.
+/// Section: Findings, in bullets: the targets against the baselines, the approximate estimator,
+/// the noisiest cases, the sweeps.
 pub fn findings(r: &Report, o: &mut String) {
     let _ = writeln!(o, "## Findings (from the numbers below)\n");
     let _ = write!(o, "{}", baseline_findings(r));

@@ -7,7 +7,7 @@ use crate::estimators::{APPROX, BASELINES, BI, ESTIMATORS, RW, SHORT, UNI};
 use crate::stats::{rel_den, rel_var};
 use crate::table1::Table1;
 
-/// ## Table 1: ours against each baseline, per material.
+/// Section: Table 1: ours against each baseline, one table per baseline.
 pub fn table1(r: &Report, o: &mut String) {
     let _ = writeln!(o, "## Table 1: ours against each baseline, per material\n");
     if r.t1.is_empty() {
@@ -59,7 +59,7 @@ pub fn table1(r: &Report, o: &mut String) {
     }
 }
 
-/// ## Efficiency per channel, per case.
+/// Section: Efficiency per channel: cost, noise and ratios per case.
 pub fn efficiency(r: &Report, o: &mut String) {
     let cfg = r.cfg;
     let _ = writeln!(o, "## Efficiency per channel\n");
@@ -123,7 +123,7 @@ pub fn efficiency(r: &Report, o: &mut String) {
     o.push('\n');
 }
 
-/// ## Error against time: the chart.
+/// Section: Error against time: the chart of the curves.
 pub fn error_vs_time(r: &Report, o: &mut String) {
     let cfg = r.cfg;
     let _ = writeln!(o, "## Error against time\n");
@@ -147,7 +147,7 @@ pub fn error_vs_time(r: &Report, o: &mut String) {
     }
 }
 
-/// ## Approximate estimator: bias and cost (when it ran).
+/// Section: The approximate estimator's bias and cost (when it ran).
 pub fn approximate(r: &Report, o: &mut String) {
     if r.cases.iter().any(|c| c.approx.is_some()) {
         let _ = writeln!(o, "## Approximate estimator: bias and cost\n");
@@ -171,7 +171,7 @@ pub fn approximate(r: &Report, o: &mut String) {
     }
 }
 
-/// ## Stability sweeps: the charts and the table (when they ran).
+/// Section: Stability sweeps: charts and table (when they ran).
 pub fn sweeps(r: &Report, o: &mut String) {
     let cfg = r.cfg;
     if !r.sweeps.is_empty() {
@@ -246,7 +246,7 @@ pub fn sweeps(r: &Report, o: &mut String) {
     }
 }
 
-/// ## Image space: the C host's renders against the reference.
+/// Section: Image space: the C host's renders against the reference.
 pub fn images(r: &Report, o: &mut String) {
     let _ = writeln!(o, "## Image space: the demo scene through the C host\n");
     match &r.images {
@@ -289,7 +289,7 @@ pub fn images(r: &Report, o: &mut String) {
     }
 }
 
-/// ## layered_sample: absorbed samples and weight variance.
+/// Section: `layered_sample`: absorbed samples and weight variance.
 pub fn sampling(r: &Report, o: &mut String) {
     let _ = writeln!(
         o,
@@ -326,7 +326,7 @@ pub fn sampling(r: &Report, o: &mut String) {
     let _ = writeln!(o);
 }
 
-/// ## References and the agreement check.
+/// Section: References and the agreement check, per case.
 pub fn references(r: &Report, o: &mut String) {
     let _ = writeln!(o, "## References and the agreement check\n");
     let _ = writeln!(
@@ -365,7 +365,7 @@ pub fn references(r: &Report, o: &mut String) {
     o.push('\n');
 }
 
-/// ## Materials and direction pairs, and the list of CSV files.
+/// Section: Materials and direction pairs, and the list of CSV files.
 pub fn materials(r: &Report, o: &mut String) {
     let cfg = r.cfg;
     let _ = writeln!(o, "## Materials and direction pairs\n");

@@ -2,9 +2,10 @@
 //! `layered_pdf`, and the per-sample variance of `layered_eval`, for a few materials and
 //! direction pairs.
 //!
-//! Run with `cargo bench --bench estimators` (about 1-2 minutes on one core) or
-//! `LAYERED_BENCH_QUICK=1 cargo bench --bench estimators` (about 10 s). An optional argument
-//! filters the cases by substring of the material name: `cargo bench -- conductor`.
+//! Run with `cargo bench -p layered-bench --bench estimators` (about 1-2 minutes on one core)
+//! or `LAYERED_BENCH_QUICK=1 cargo bench -p layered-bench --bench estimators` (about 10 s). An
+//! optional argument filters the cases by substring of the material name:
+//! `cargo bench -p layered-bench --bench estimators -- conductor`.
 //!
 //! Method: everything runs on the calling thread. Each function is warmed up, then timed in
 //! `reps` repetitions of `calls` calls each (`calls` calibrated so that one repetition takes a
@@ -28,6 +29,7 @@ use layered::{
     LayeredError, LayeredEvalStats, LayeredLayer, LayeredMaterial, LayeredParam, LayeredSample,
     LayeredShadingPoint, LayeredStatus,
 };
+use layered_bench::clock::thread_cpu_seconds;
 
 /// Knobs of one run.
 struct Config {
@@ -84,7 +86,7 @@ fn material(name: &str, layers: &[LayeredLayer]) -> (String, LayeredMaterial) {
 fn materials() -> Vec<(String, LayeredMaterial)> {
     const GOLD_ETA: [f32; 3] = [0.2, 0.92, 1.1];
     const GOLD_K: [f32; 3] = [3.91, 2.45, 2.14];
-    // The 3-interface stack of examples/materials/three_interfaces.json.
+    // The 3-interface stack of materials/three_interfaces.json.
     let mut inner = LayeredLayer::dielectric(1.3, 0.2);
     inner.alpha_v = LayeredParam::constant(0.1);
     vec![
@@ -145,34 +147,6 @@ fn directions() -> Vec<(&'static str, [f32; 3], [f32; 3])> {
         // 90 degrees of azimuth away from the mirror plane.
         ("off-specular 30/45", dir(30.0, 0.0), dir(45.0, 90.0)),
     ]
-}
-
-/// CPU time consumed by the calling thread, in seconds, where the platform has such a clock:
-/// unlike wall time it does not count the time other processes hold the core (the benchmark
-/// machine may be shared). Falls back to wall time elsewhere.
-#[cfg(all(target_os = "linux", target_pointer_width = "64"))]
-fn thread_cpu_seconds() -> Option<f64> {
-    #[repr(C)]
-    struct Timespec {
-        tv_sec: i64,
-        tv_nsec: i64,
-    }
-    extern "C" {
-        fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
-    }
-    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
-    let mut ts = Timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec (64-bit Linux layout).
-    let ok = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) } == 0;
-    ok.then_some(ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9)
-}
-
-#[cfg(not(all(target_os = "linux", target_pointer_width = "64")))]
-fn thread_cpu_seconds() -> Option<f64> {
-    None
 }
 
 fn cpu_clock_available() -> bool {
@@ -708,7 +682,15 @@ fn main() {
 
     let dir = std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target"))
+        // The workspace's target directory, two levels above this crate (tools/layered-bench).
+        .unwrap_or_else(|| {
+            let crate_dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+            crate_dir
+                .ancestors()
+                .nth(2)
+                .unwrap_or(&crate_dir)
+                .join("target")
+        })
         .join("bench");
     let path = dir.join("estimators.csv");
     match std::fs::create_dir_all(&dir).and_then(|_| std::fs::write(&path, csv(&rows, &cfg))) {

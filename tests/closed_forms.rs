@@ -497,8 +497,8 @@ fn rotated_anisotropy_swaps_the_roughnesses() {
     let (wi, wo) = (dir(40.0, 30.0), dir(35.0, 250.0));
     let (top, base) = ((0.1, 0.3), (0.25, 0.05));
     let swap = |(u, v): (f32, f32)| (v, u);
-    let ra = par_eval(&stack(top, base), rot(wi), rot(wo), 700_000, 1);
-    let rb = par_eval(&stack(swap(top), swap(base)), wi, wo, 700_000, 2);
+    let ra = par_eval(&stack(top, base), rot(wi), rot(wo), 1_500_000, 1);
+    let rb = par_eval(&stack(swap(top), swap(base)), wi, wo, 1_500_000, 2);
     check_pair("rotated anisotropic stack", ra, rb, K, AGAINST_ESTIMATOR);
     // And the anisotropy is seen at all: without the rotation the two differ.
     let rc = par_eval(&stack(top, base), wi, wo, 100_000, 3);
@@ -508,67 +508,4 @@ fn rotated_anisotropy_swaps_the_roughnesses() {
         rc.0,
         rb.0
     );
-}
-
-/// A normal-mapped anisotropic interface: the micro-frame's tangent is the stack's x axis
-/// projected onto the tilted plane (the documented convention), so the anisotropy turns with
-/// the normal. Checked against the closed form evaluated in a frame built here.
-#[test]
-#[ignore = "the micro-frame model it checks was replaced by the microfacet-based normal mapping \
-            of issue 12 (src/normal_map.rs), which has no closed form; tests/normal_map.rs"]
-fn normal_mapped_anisotropic_conductor_is_the_closed_form() {
-    unsafe extern "C" fn tilted(
-        _: *mut std::ffi::c_void,
-        _: *const LayeredTextureQuery,
-        o: *mut f32,
-    ) {
-        let (t, p) = (25f32.to_radians(), 60f32.to_radians());
-        *o = t.sin() * p.cos();
-        *o.add(1) = t.sin() * p.sin();
-        *o.add(2) = t.cos();
-        *o.add(3) = 0.0;
-    }
-    let (au, av) = (0.1f32, 0.4f32);
-    let mut m = material(&[aniso_layer(
-        LayeredLayer::conductor(CU.0, CU.1, 0.1),
-        au,
-        av,
-    )]);
-    m.texture_fn = Some(tilted);
-    m.layers[0].normal_map = 1;
-    let (t, p) = (25f64.to_radians(), 60f64.to_radians());
-    let n = [t.sin() * p.cos(), t.sin() * p.sin(), t.cos()];
-    let tx = closed::normalize([1.0 - n[0] * n[0], -n[0] * n[1], -n[0] * n[2]]);
-    let bx = [
-        n[1] * tx[2] - n[2] * tx[1],
-        n[2] * tx[0] - n[0] * tx[2],
-        n[0] * tx[1] - n[1] * tx[0],
-    ];
-    let local = |w: [f64; 3]| [closed::dot(w, tx), closed::dot(w, bx), closed::dot(w, n)];
-    let g = closed::Aniso {
-        ax: au as f64,
-        ay: av as f64,
-    };
-    let mut checked = 0;
-    for (wi, wo) in aniso_pairs() {
-        let (li, lo) = (local(closed::v(wi)), local(closed::v(wo)));
-        if li[2] <= 0.0 || lo[2] <= 0.0 {
-            continue;
-        }
-        let (f, _) = api::eval(&m, &point(), wi, wo, 1, 1).unwrap();
-        for c in 0..3 {
-            // eval returns f |cos| in the micro-frame over |cos wo| in the stack frame.
-            let want = g.reflection(li, lo, |x| {
-                closed::fresnel(x, closed::C(CU.0[c] as f64, CU.1[c] as f64))
-            }) * lo[2]
-                / closed::v(wo)[2];
-            assert!(
-                (f[c] as f64 - want).abs() <= 5e-4 * want,
-                "{wi:?} -> {wo:?} channel {c}: {} vs {want}",
-                f[c]
-            );
-        }
-        checked += 1;
-    }
-    assert!(checked >= 3);
 }

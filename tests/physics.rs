@@ -329,7 +329,8 @@ fn pdf_positive_where_f_positive() {
 }
 
 /// Reciprocity sees only a bias that differs between f(a, b) and f(b, a) (not one that
-/// scales both), at 1% of f.
+/// scales both), at 1% of f. The light path is traced from each side explicitly (eval traces
+/// from the more grazing one by this very reciprocity).
 #[test]
 fn reflection_is_reciprocal() {
     let pairs = [
@@ -344,8 +345,8 @@ fn reflection_is_reciprocal() {
         for (k, (a, b)) in pairs.iter().enumerate() {
             // Eval is noisier with wo the more grazing direction: three times the paths.
             let (na, nb) = if a[2] < b[2] { (n, 3 * n) } else { (3 * n, n) };
-            let ab = par_eval(&m, *a, *b, na, 10 + k as u64);
-            let ba = par_eval(&m, *b, *a, nb, 20 + k as u64);
+            let ab = par_light_path(&m, *a, *b, na, 10 + k as u64);
+            let ba = par_light_path(&m, *b, *a, nb, 20 + k as u64);
             check_pair(
                 &format!("reciprocity, {name}, pair {k}"),
                 ab,
@@ -363,8 +364,8 @@ fn transmission_obeys_its_reciprocity_rule() {
     let m = transmissive_slab();
     let a = dir(30.0, 10.0);
     let b = [0.2, -0.3, -0.85];
-    let (f1, e1) = par_eval(&m, a, b, 900_000, 30);
-    let ba = par_eval(&m, b, a, 900_000, 31);
+    let (f1, e1) = par_light_path(&m, a, b, 900_000, 30);
+    let ba = par_light_path(&m, b, a, 900_000, 31);
     assert!(f1[0] > 0.0 && ba.0[0] > 0.0);
     let scaled = (f1.map(|x| x / 2.25), e1.map(|x| x / 2.25));
     check_pair("BTDF reciprocity", scaled, ba, K, AGAINST_ESTIMATOR);

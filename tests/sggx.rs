@@ -189,8 +189,9 @@ fn anisotropic_reflection_is_reciprocal() {
         ("flakes over diffuse", flake_sheen()),
     ] {
         for (k, (a, b)) in pairs.iter().enumerate() {
-            let (f1, e1) = eval_mean(&m, *a, *b, 150_000, 100 + k as u64);
-            let (f2, e2) = eval_mean(&m, *b, *a, 150_000, 200 + k as u64);
+            // The light path from each side (eval itself traces from the more grazing one).
+            let (f1, e1) = par_light_path(&m, *a, *b, 150_000, 100 + k as u64);
+            let (f2, e2) = par_light_path(&m, *b, *a, 150_000, 200 + k as u64);
             assert_close(
                 &format!("{name} pair {k}"),
                 f1,
@@ -213,8 +214,8 @@ fn anisotropic_transmission_obeys_its_reciprocity_rule() {
     ]);
     let a = dir(30.0, 10.0);
     let b = [0.2, -0.3, -0.85];
-    let (f1, e1) = eval_mean(&m, a, b, 150_000, 30);
-    let (f2, e2) = eval_mean(&m, b, a, 150_000, 31);
+    let (f1, e1) = par_light_path(&m, a, b, 150_000, 30);
+    let (f2, e2) = par_light_path(&m, b, a, 150_000, 31);
     let s1 = f1.map(|x| x / 2.25);
     assert!(f1[0] > 0.0 && f2[0] > 0.0);
     assert_close(

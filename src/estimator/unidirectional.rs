@@ -1,6 +1,7 @@
 //! The paper's estimator (Gamboa et al. 2020, section 4), for any number of layers.
 //!
-//! **eval** traces one light path from `wi` through the stack (importance sampling at every
+//! **eval** traces one light path (from the more grazing of `wi` and `wo`, by reciprocity,
+//! when the stack is reciprocal; from `wi` below) through the stack (importance sampling at every
 //! vertex, Russian roulette instead of a depth cap) and connects every vertex to the exit along
 //! `wo` by next-event estimation. The connections reuse one *chain* of directions sampled from
 //! the exit side, `u_k` in the gap `k` gaps away from the exit, each refracted through the next
@@ -657,6 +658,46 @@ fn entry(stack: &Stack, wi: Vec3) -> Pos {
 /// One path of the estimator of f(wi, wo) (without the cosine). Directions are unit vectors
 /// in the stack frame, off the horizon.
 pub fn eval_path(
+    stack: &Stack,
+    wi: Vec3,
+    wo: Vec3,
+    rng: &mut Sampler,
+    stats: &mut PathStats,
+) -> Rgb {
+    // Light entering along the more grazing direction and connected towards the more normal
+    // one: its vertices lie where the connections' transmittance is high (measured on the
+    // bench: the off-specular pairs of coats over conductors and diffuse bases 0.55-0.65x ->
+    // 0.95-1.15x the random walk). Reciprocity makes both directions estimate the same f;
+    // normal maps break it, so their stacks keep the order.
+    if wo.z.abs() < wi.z.abs() && reciprocal(stack) {
+        let f = light_path(stack, wo, wi, rng, stats);
+        return if (wi.z > 0.0) == (wo.z > 0.0) {
+            f
+        } else {
+            // f(wi -> wo) = f(wo -> wi) eta(wo)^2 / eta(wi)^2.
+            f * (exterior_eta(stack, wo) / exterior_eta(stack, wi)).powi(2)
+        };
+    }
+    light_path(stack, wi, wo, rng, stats)
+}
+
+/// Whether the stack's BSDF is reciprocal, so that eval may trace light from either direction:
+/// everything but normal-mapped (tilted) interfaces.
+fn reciprocal(stack: &Stack) -> bool {
+    stack.interfaces.iter().all(|it| it.frame.is_none())
+}
+
+/// IOR of the exterior on the side of `w`.
+fn exterior_eta(stack: &Stack, w: Vec3) -> f32 {
+    match stack.interfaces.last() {
+        Some(last) if w.z < 0.0 => last.eta_below,
+        _ => stack.exterior_ior,
+    }
+}
+
+/// One path of the paper's estimator with light entering along `wi` and the chain from `wo`
+/// (`eval_path` picks which of the two directions is which).
+pub fn light_path(
     stack: &Stack,
     wi: Vec3,
     wo: Vec3,

@@ -184,6 +184,32 @@ pub fn par_eval(m: &LayeredMaterial, wi: [f32; 3], wo: [f32; 3], n: u64, s0: u64
     })
 }
 
+/// As `par_eval`, but one path of the default estimator's light path with light entering along
+/// `wi` exactly (`eval` itself may trace from `wo` by reciprocity, which would make a
+/// reciprocity check compare an estimator with itself).
+pub fn par_light_path(
+    m: &LayeredMaterial,
+    wi: [f32; 3],
+    wo: [f32; 3],
+    n: u64,
+    s0: u64,
+) -> (V3, V3) {
+    use layered::estimator::unidirectional::{light_path, PathStats};
+    use layered::stack::{self, Reduce, Stack};
+    let mut st = Stack::new();
+    stack::resolve_into(m, &point(), Reduce::All, &mut |_| {}, &mut st).expect("resolve");
+    let (wi, wo) = (
+        glam::Vec3::from(wi).normalize(),
+        glam::Vec3::from(wo).normalize(),
+    );
+    let s0 = stats::stream(s0);
+    par_mean(n, |i| {
+        let mut rng = layered::rng::Sampler::new(s0.wrapping_add(i));
+        let f = light_path(&st, wi, wo, &mut rng, &mut PathStats::default());
+        [f.x as f64, f.y as f64, f.z as f64]
+    })
+}
+
 /// Total albedo (reflection + transmission) from `n` sample weights: mean, standard error.
 pub fn total_albedo(m: &LayeredMaterial, wi: [f32; 3], n: u64, seed: u64) -> (V3, V3) {
     let s0 = stats::stream(seed);

@@ -13,12 +13,90 @@ pub fn findings(r: &Report, o: &mut String) {
     let _ = writeln!(o, "## Findings (from the numbers below)\n");
     let _ = write!(o, "{}", baseline_findings(r));
     ghz18_target(r, o);
+    ghz18_stand_in(r, o);
     approximate(r, o);
     noisiest(r, o, BI, "GHZ18");
     noisiest(r, o, RW, "Random walk");
     noisiest(r, o, UNI, "Ours");
     sweeps(r, o);
     o.push('\n');
+}
+
+/// Efficiency of the in-house GHZ18 against its authors' code, measured from outside the
+/// project (the issue that asked for the random walk): a fair stand-in on most stacks, weaker
+/// on near-specular bases. Not re-measurable here: the authors' code is neither in the
+/// repository nor in the package registries this machine reaches.
+const STAND_IN_MOST: (f64, f64) = (0.6, 1.8);
+const STAND_IN_NEAR_SPECULAR: (f64, f64) = (0.14, 0.66);
+/// Base roughness at or below which a base counts as near-specular for that measurement.
+const NEAR_SPECULAR_ALPHA: f32 = 0.025;
+
+/// Whether the deepest layer of `m` is a conductor of roughness at most `NEAR_SPECULAR_ALPHA`.
+fn near_specular_base(m: &layered::LayeredMaterial) -> bool {
+    let n = m.num_layers as usize;
+    n > 0 && {
+        let l = &m.layers[n - 1];
+        l.kind == layered::LayeredLayerKind::Conductor as u32
+            && l.alpha_u.value[0].max(l.alpha_v.value[0]) <= NEAR_SPECULAR_ALPHA
+    }
+}
+
+/// What the ratios against GHZ18 mean given how the stand-in compares with the authors' code:
+/// on near-specular bases the ratios over-state ours by up to 1/0.14.
+fn ghz18_stand_in(r: &Report, o: &mut String) {
+    let near: Vec<&str> = r
+        .materials
+        .iter()
+        .filter(|m| near_specular_base(&m.m))
+        .map(|m| m.name.as_str())
+        .collect();
+    let mut lowest: Option<(f64, String)> = None;
+    for c in r
+        .cases
+        .iter()
+        .filter(|c| near.contains(&c.material.as_str()))
+    {
+        if let Some(ratio) = c.eff_ratio(BI) {
+            for (ch, &x) in ratio.iter().enumerate() {
+                if x.is_finite() && lowest.as_ref().is_none_or(|l| x < l.0) {
+                    let what =
+                        format!("{} / {} / {}", c.material, c.pair.name, ["R", "G", "B"][ch]);
+                    lowest = Some((x, what));
+                }
+            }
+        }
+    }
+    let _ = write!(
+        o,
+        "- **The GHZ18 baseline is the in-house bidirectional estimator**, measured from outside the \
+         project against its authors' code at {:.1}–{:.1}× their efficiency on most stacks but \
+         {:.2}–{:.2}× on near-specular bases (conductor α ≤ {}); its authors' code is not available \
+         on this machine (not in the repository, not in the package registries it reaches), so that \
+         gap is not closed here and the ratios against GHZ18 on those bases over-state ours by up to \
+         {:.1}×.",
+        STAND_IN_MOST.0,
+        STAND_IN_MOST.1,
+        STAND_IN_NEAR_SPECULAR.0,
+        STAND_IN_NEAR_SPECULAR.1,
+        NEAR_SPECULAR_ALPHA,
+        1.0 / STAND_IN_NEAR_SPECULAR.0,
+    );
+    match lowest {
+        Some((x, what)) => {
+            let _ = writeln!(
+                o,
+                " Near-specular materials here: {}; their lowest ratio against the stand-in is {:.2}× \
+                 ({what}), so against the authors' code between {:.2}× and {:.2}×.",
+                near.join(", "),
+                x,
+                x * STAND_IN_NEAR_SPECULAR.0,
+                x * STAND_IN_NEAR_SPECULAR.1,
+            );
+        }
+        None => {
+            let _ = writeln!(o, " No bench material here has a near-specular base.");
+        }
+    }
 }
 
 /// The 2× target against GHZ18 per material and channel, and the worst cases.

@@ -1,10 +1,11 @@
-//! Safe Rust entry points behind the C ABI: resolve the stack, check directions, run the
-//! estimator, package the results.
+//! Safe Rust entry points behind the C ABI: check directions, resolve the stack, handle partial
+//! coverage (a mixture of resolved variants), hand each variant to the estimator dispatch
+//! (`estimator::*_query`) and package the results (never NaN or negative for the caller).
 
-use glam::{DVec3, Vec3};
+use glam::Vec3;
 
 use crate::descriptor::*;
-use crate::estimator::{self, unidirectional::PathStats};
+use crate::estimator::{self, Estimate, PathStats, Tally};
 use crate::rng::Sampler;
 use crate::stack::{self, Reduce, Stack};
 use crate::status::LayeredStatus;
@@ -23,21 +24,18 @@ pub fn direction(w: [f32; 3]) -> Result<Vec3, LayeredStatus> {
     Ok(v / v.length())
 }
 
-/// Whether a direction lies on a side of the surface where the stack can receive or emit light.
-fn usable(stack: &Stack, w: Vec3) -> bool {
-    w.z > 0.0 || (w.z < 0.0 && stack.transmissive())
+/// Whether `m`'s opaque stacks see light from below as if it came from above.
+fn two_sided(m: &LayeredMaterial) -> bool {
+    m.flags & LAYERED_FLAG_TWO_SIDED != 0
 }
 
-const MIRROR: Vec3 = Vec3::new(1.0, 1.0, -1.0);
-
-/// Two-sided opaque stacks see light from below as if it came from above: returns the factor
-/// that maps the query's directions to the stack's (and back).
-fn side(m: &LayeredMaterial, stack: &Stack, wi: Vec3) -> Vec3 {
-    if m.flags & LAYERED_FLAG_TWO_SIDED != 0 && !stack.transmissive() && wi.z < 0.0 {
-        MIRROR
-    } else {
-        Vec3::ONE
-    }
+/// Resolves `m` at `p` into `stack`.
+fn resolve(
+    m: &LayeredMaterial,
+    p: &LayeredShadingPoint,
+    stack: &mut Stack,
+) -> Result<(), LayeredStatus> {
+    stack::resolve_into(m, p, Reduce::All, &mut |_| {}, stack)
 }
 
 pub fn eval(
@@ -53,7 +51,7 @@ pub fn eval(
     }
     let (wi, wo) = (direction(wi)?, direction(wo)?);
     let mut stack = Stack::new();
-    stack::resolve_into(m, p, Reduce::All, &mut |_| {}, &mut stack)?;
+    resolve(m, p, &mut stack)?;
     eval_resolved(m, &stack, wi, wo, seed, samples)
 }
 
@@ -67,10 +65,18 @@ pub fn eval_resolved(
     seed: u64,
     samples: u32,
 ) -> Result<([f32; 3], LayeredEvalStats), LayeredStatus> {
-    if !stack.cover.single() {
-        return eval_covered(m, stack, wi, wo, seed, samples);
-    }
-    eval_stack(m, stack, wi, wo, seed, seed, samples)
+    let e = if stack.cover.single() {
+        eval_stack(m, stack, wi, wo, seed, samples)?
+    } else {
+        eval_covered(m, stack, wi, wo, seed, samples)?
+    };
+    let stats = LayeredEvalStats {
+        paths: samples,
+        vertices: e.vertices,
+        cap_hits: e.cap_hits,
+        std_error: e.std_error.to_array(),
+    };
+    Ok((sanitize(e.f).to_array(), stats))
 }
 
 /// A partially covered material: each path evaluates a coverage variant drawn with its
@@ -83,18 +89,14 @@ fn eval_covered(
     wo: Vec3,
     seed: u64,
     samples: u32,
-) -> Result<([f32; 3], LayeredEvalStats), LayeredStatus> {
+) -> Result<Estimate, LayeredStatus> {
     let cover = &stack.cover;
     let mut counts = [0u32; 1 << LAYERED_MAX_PARTIAL_COVERAGE];
     let mut pick = Sampler::new(crate::rng::mix64(seed ^ 0xC0FE_C0FE));
     for _ in 0..samples {
         counts[cover.pick(pick.uniform())] += 1;
     }
-    let mut out = LayeredEvalStats {
-        paths: samples,
-        ..Default::default()
-    };
-    let (mut sum, mut sum2) = (DVec3::ZERO, DVec3::ZERO);
+    let mut tally = Tally::default();
     let mut v_stack = Stack::new();
     for (v, &n) in counts[..cover.variants()].iter().enumerate() {
         if n == 0 {
@@ -103,27 +105,11 @@ fn eval_covered(
         variant(m, stack, v, &mut v_stack)?;
         // Each variant's paths and walks get their own streams.
         let vseed = crate::rng::mix64(seed ^ (v as u64 + 1).wrapping_mul(0x9E37_79B9));
-        let (f, e) = eval_stack(m, &v_stack, wi, wo, vseed, vseed, n)?;
-        let (f, err, k) = (
-            Vec3::from_array(f).as_dvec3(),
-            Vec3::from_array(e.std_error).as_dvec3(),
-            n as f64,
-        );
-        sum += f * k;
-        // Back from the standard error to the sum of squares (err^2 = (s2 / n - f^2) / (n - 1)).
-        sum2 += (err * err * (k - 1.0) + f * f) * k;
-        out.vertices += e.vertices;
-        out.cap_hits += e.cap_hits;
+        let mut e = eval_stack(m, &v_stack, wi, wo, vseed, n)?;
+        e.f = sanitize(e.f);
+        tally.add_estimate(&e, n);
     }
-    let n = samples as f64;
-    let mean = sum / n;
-    if samples > 1 {
-        out.std_error = ((sum2 / n - mean * mean).max(DVec3::ZERO) / (n - 1.0))
-            .sqrt()
-            .as_vec3()
-            .to_array();
-    }
-    Ok((sanitize(mean.as_vec3()).to_array(), out))
+    Ok(tally.finish())
 }
 
 /// Resolves coverage variant `v` of `stack.cover` (at the point `stack` was resolved at).
@@ -153,30 +139,9 @@ fn eval_stack(
     wi: Vec3,
     wo: Vec3,
     seed: u64,
-    walk_seed: u64,
     samples: u32,
-) -> Result<([f32; 3], LayeredEvalStats), LayeredStatus> {
-    if stack.estimator == LayeredEstimator::Bidirectional
-        && estimator::bidirectional::unsupported(stack)
-    {
-        return Err(LayeredStatus::Unsupported);
-    }
-    let k = side(m, stack, wi);
-    let (wi, wo) = (wi * k, wo * k);
-    let mut out = LayeredEvalStats {
-        paths: samples,
-        ..Default::default()
-    };
-    if !usable(stack, wi) || !usable(stack, wo) {
-        return Ok(([0.0; 3], out));
-    }
-    let mut rng = Sampler::new(seed);
-    stack.seed(walk_seed);
-    let (f, err, stats, caps) = estimator::eval(stack, wi, wo, samples, &mut rng);
-    out.vertices = stats.vertices;
-    out.cap_hits = caps;
-    out.std_error = err.to_array();
-    Ok((sanitize(f).to_array(), out))
+) -> Result<Estimate, LayeredStatus> {
+    estimator::eval_query(stack, two_sided(m), wi, wo, seed, samples).map_err(|e| e.status)
 }
 
 pub fn sample(
@@ -197,7 +162,7 @@ pub fn sample_with(
 ) -> Result<LayeredSample, LayeredStatus> {
     let wi = direction(wi)?;
     let mut stack = Stack::new();
-    stack::resolve_into(m, p, Reduce::All, &mut |_| {}, &mut stack)?;
+    resolve(m, p, &mut stack)?;
     sample_resolved(m, &stack, wi, rng)
 }
 
@@ -221,51 +186,43 @@ pub fn sample_resolved(
         variant(m, whole, whole.cover.pick(u), &mut v_stack)?;
         &v_stack
     };
-    if stack.interfaces.iter().any(|i| i.stochastic()) {
-        stack.seed(rng.next_u64());
-    }
-    let k = side(m, stack, wi);
-    let wi = wi * k;
-    let none = LayeredSample::default();
-    if !usable(stack, wi) {
-        return Ok(none);
-    }
     let mut stats = PathStats::default();
-    let Some((wo, weight, delta)) = estimator::sample(stack, wi, &mut rng, &mut stats) else {
+    let drawn = estimator::sample_query(stack, two_sided(m), wi, &mut rng, &mut stats);
+    let cap_hit = if stats.cap_hit {
+        LAYERED_SAMPLE_CAP_HIT
+    } else {
+        0
+    };
+    let none = LayeredSample::default();
+    let Some(s) = drawn else {
         return Ok(LayeredSample {
-            flags: if stats.cap_hit {
-                LAYERED_SAMPLE_CAP_HIT
-            } else {
-                0
-            },
+            flags: cap_hit,
             ..none
         });
     };
-    let weight = sanitize(weight);
-    if wo.z == 0.0 || weight == Rgb::ZERO {
+    let weight = sanitize(s.weight);
+    if s.wo.z == 0.0 || weight == Rgb::ZERO {
         return Ok(none);
     }
     // Reflection or transmission relative to the side light came from.
-    let mut flags = if (wo.z > 0.0) == (wi.z > 0.0) {
+    let mut flags = if s.reflected() {
         LAYERED_SAMPLE_REFLECTION
     } else {
         LAYERED_SAMPLE_TRANSMISSION
     };
-    if delta {
+    if s.delta {
         flags |= LAYERED_SAMPLE_DELTA;
     }
-    if stats.cap_hit {
-        flags |= LAYERED_SAMPLE_CAP_HIT;
-    }
+    flags |= cap_hit;
     Ok(LayeredSample {
-        wo: (wo * k).to_array(),
+        wo: s.wo.to_array(),
         weight: weight.to_array(),
-        pdf: if delta {
+        pdf: if s.delta {
             0.0
         } else if whole.cover.single() {
-            finite_or_zero(estimator::pdf(stack, wi, wo))
+            finite_or_zero(s.pdf(stack))
         } else {
-            pdf_resolved(m, whole, wi * k, wo * k)
+            pdf_resolved(m, whole, wi, s.wo)
         },
         flags,
     })
@@ -280,7 +237,7 @@ pub fn pdf(
 ) -> Result<f32, LayeredStatus> {
     let (wi, wo) = (direction(wi)?, direction(wo)?);
     let mut stack = Stack::new();
-    stack::resolve_into(m, p, Reduce::All, &mut |_| {}, &mut stack)?;
+    resolve(m, p, &mut stack)?;
     Ok(pdf_resolved(m, &stack, wi, wo))
 }
 
@@ -304,12 +261,7 @@ pub fn pdf_resolved(m: &LayeredMaterial, stack: &Stack, wi: Vec3, wo: Vec3) -> f
 
 /// `pdf` on one stack that is the whole BSDF.
 fn pdf_stack(m: &LayeredMaterial, stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
-    let k = side(m, stack, wi);
-    let (wi, wo) = (wi * k, wo * k);
-    if !usable(stack, wi) || !usable(stack, wo) {
-        return 0.0;
-    }
-    finite_or_zero(estimator::pdf(stack, wi, wo))
+    finite_or_zero(estimator::pdf_query(stack, two_sided(m), wi, wo))
 }
 
 /// A density that underflowed or overflowed (degenerate but legal IORs) becomes 0.

@@ -261,15 +261,7 @@ impl<'a> Batch<'a> {
         let shared = self.shared(valid)?;
         if let Some(s) = &shared {
             // The same for every row: the call's failure, not each row's.
-            if s.estimator == LayeredEstimator::Bidirectional
-                && estimator::bidirectional::unsupported(s)
-            {
-                return Err(call_error(
-                    LayeredStatus::Unsupported,
-                    "estimator",
-                    "the bidirectional estimator does not evaluate exact smooth interfaces",
-                ));
-            }
+            estimator::supports(s).map_err(BatchError::Call)?;
         }
         let (f, st) = (Sink::new(Some(out)), Sink::new(stats));
         let base = mix64(self.seed);

@@ -61,7 +61,7 @@
 //!   a vertex like any other, so light that crosses both interfaces without scattering in
 //!   between is counted too.
 //!
-//! `sample` and `pdf` are the shared ones (`unidirectional::sample_path`, `pdf.rs`).
+//! `sample` and `pdf` are the shared ones (`unidirectional::sample_path`, `mis_density.rs`).
 
 use arrayvec::ArrayVec;
 use glam::Vec3;

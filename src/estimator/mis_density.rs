@@ -1,4 +1,4 @@
-//! The fast, approximate, deterministic density of `sample` used for MIS.
+//! The MIS density of the Monte Carlo estimators' `sample`: a fast deterministic mixture.
 //!
 //! It is a mixture of closed-form lobes, each a normalised density on the whole sphere, so the
 //! mixture integrates to exactly 1 and no random numbers are needed (deterministic, hence
@@ -14,7 +14,7 @@
 //!
 //! For opaque stacks the mass below the horizon is folded back up.
 //!
-//! It approximates the shape of the exit distribution, not its details; it is exact for a
+//! It models the shape of the exit distribution, not its details; it is exact for a
 //! single interface (handled by the closed form before we get here).
 
 use glam::Vec3;
@@ -49,11 +49,11 @@ fn cosine_lobe(wo: Vec3, upper: bool) -> f32 {
     }
 }
 
-/// Approximate density of `sample(wi)` at `wo`, with `wi` above the surface (the caller
+/// The mixture's density of `sample(wi)` at `wo`, with `wi` above the surface (the caller
 /// mirrors the stack's frame for light from below). For an opaque stack the lobes' mass below
 /// the horizon is folded back up (the density of "mirror a sample that went below"), so the
 /// density integrates to 1 over the upper hemisphere, where all samples lie.
-pub fn approximate_pdf(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
+pub fn mixture_pdf(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
     let m = Mixture::new(stack, wi);
     if stack.transmissive() {
         return m.density(wi, wo);

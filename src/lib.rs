@@ -28,6 +28,8 @@ pub mod rng;
 pub mod sggx;
 pub mod stack;
 pub mod status;
+#[cfg(test)]
+mod test_util;
 pub mod thin_film;
 pub mod validate;
 

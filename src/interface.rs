@@ -900,3 +900,211 @@ pub fn cosine_hemisphere(u: [f32; 2]) -> Vec3 {
     let (dx, dy) = (r * phi.cos(), r * phi.sin());
     Vec3::new(dx, dy, (1.0 - dx * dx - dy * dy).max(0.0).sqrt())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Sampler;
+    use crate::test_util::{check, seed, Mean};
+
+    fn dir(theta: f32, phi: f32) -> Vec3 {
+        let (t, p) = (theta.to_radians(), phi.to_radians());
+        Vec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos())
+    }
+
+    fn make(kind: Kind, (ax, ay): (f32, f32), eta_above: f32, eta_below: f32) -> Interface {
+        Interface {
+            kind,
+            ggx: Ggx::new(ax, ay),
+            smooth: false,
+            frame: None,
+            eta_above,
+            eta_below,
+            ms: false,
+            rng: WalkRng,
+            film: None,
+        }
+    }
+
+    fn glass() -> Interface {
+        make(Kind::Dielectric, (0.3, 0.3), 1.0, 1.5)
+    }
+
+    fn water_aniso() -> Interface {
+        make(Kind::Dielectric, (0.2, 0.45), 1.0, 1.33)
+    }
+
+    fn gold_aniso() -> Interface {
+        let (eta, k) = (Rgb::new(0.2, 0.92, 1.1), Rgb::new(3.91, 2.45, 2.14));
+        make(Kind::Conductor { eta, k }, (0.35, 0.15), 1.0, 1.0)
+    }
+
+    fn diffuse() -> Interface {
+        make(
+            Kind::Diffuse {
+                albedo: Rgb::new(0.8, 0.5, 0.2),
+            },
+            (1.0, 1.0),
+            1.0,
+            1.0,
+        )
+    }
+
+    /// (name, interface, light direction): dielectrics from either side (from below at 40
+    /// degrees, near the critical angle, much of it is reflected), anisotropic at grazing
+    /// incidence, a conductor and a Lambertian base.
+    fn cases() -> Vec<(&'static str, Interface, Vec3)> {
+        vec![
+            ("glass from above", glass(), dir(40.0, 20.0)),
+            ("glass from below", glass(), dir(140.0, -60.0)),
+            (
+                "anisotropic water, grazing",
+                water_aniso(),
+                dir(75.0, 120.0),
+            ),
+            ("anisotropic conductor", gold_aniso(), dir(60.0, 45.0)),
+            ("diffuse", diffuse(), dir(30.0, 0.0)),
+        ]
+    }
+
+    fn close(a: Rgb, b: Rgb, rel: f32) -> bool {
+        (a - b).abs().max_element() <= rel * a.abs().max(b.abs()).max_element() + 1e-7
+    }
+
+    /// Every sample's weight is fc / pdf and its density `pdf(a, b)` (the samplers share their
+    /// factors with eval and pdf, so only f32 rounding separates them: 1e-3 allowed), for
+    /// `sample` and `sample_exact`.
+    #[test]
+    fn sample_weight_is_fc_over_pdf() {
+        for (name, it, a) in cases() {
+            let mut rng = Sampler::new(seed(300));
+            let mut drawn = 0;
+            for i in 0..4000 {
+                let u = rng.next3();
+                let s = if i % 2 == 0 {
+                    it.sample(a, u)
+                } else {
+                    it.sample_exact(a, u)
+                };
+                let Some(s) = s else { continue };
+                drawn += 1;
+                assert!(!s.is_delta() && s.dir.is_normalized(), "{name}: {s:?}");
+                let p = it.pdf(a, s.dir);
+                assert!(
+                    (s.pdf - p).abs() <= 1e-3 * p,
+                    "{name}: pdf {} vs {p}",
+                    s.pdf
+                );
+                let w = it.eval(a, s.dir) / p;
+                assert!(
+                    close(s.weight, w, 1e-3),
+                    "{name}: weight {} vs {w}",
+                    s.weight
+                );
+            }
+            assert!(drawn > 3000, "{name}: {drawn} samples of 4000");
+        }
+    }
+
+    /// `pdf(a, .)` integrated over the sphere by the midpoint rule in (cos, azimuth):
+    /// (total, the part on the far side of `a`).
+    fn pdf_integral(it: &Interface, a: Vec3, nz: usize) -> (f64, f64) {
+        let nphi = nz / 2;
+        let (dz, dphi) = (2.0 / nz as f64, 2.0 * std::f64::consts::PI / nphi as f64);
+        let (mut total, mut far) = (0.0, 0.0);
+        for i in 0..nz {
+            let z = -1.0 + (i as f64 + 0.5) * dz;
+            let r = (1.0 - z * z).sqrt();
+            for j in 0..nphi {
+                let phi = (j as f64 + 0.5) * dphi;
+                let b = Vec3::new((r * phi.cos()) as f32, (r * phi.sin()) as f32, z as f32);
+                let p = f64::from(it.pdf(a, b)) * dz * dphi;
+                total += p;
+                if b.z * a.z < 0.0 {
+                    far += p;
+                }
+            }
+        }
+        (total, far)
+    }
+
+    /// The density integrates to the probability that `sample` returns a direction (at most 1:
+    /// samples that a microfacet sends below the surface are lost; exactly 1 for the lossless
+    /// Lambertian sampler), and its part on the far side to the probability of a transmitted
+    /// sample. Quadrature on a 1024 x 512 grid (within 5e-4 of a grid half as fine, so 1e-3
+    /// is allowed for it) against 400k samples: each check detects a 1% error of the mass.
+    #[test]
+    fn pdf_integrates_to_the_sampled_mass() {
+        for (k, (name, it, a)) in cases().into_iter().enumerate() {
+            let (total, far) = pdf_integral(&it, a, 1024);
+            let (coarse, coarse_far) = pdf_integral(&it, a, 512);
+            assert!((total - coarse).abs() < 5e-4 && (far - coarse_far).abs() < 5e-4);
+            assert!(
+                total <= 1.0 + 1e-3,
+                "{name}: the density integrates to {total}"
+            );
+            let mut rng = Sampler::new(seed(310 + k as u64));
+            let (mut drawn, mut transmitted) = (Mean::default(), Mean::default());
+            for _ in 0..400_000 {
+                let s = it.sample(a, rng.next3());
+                let t = s.is_some_and(|s| s.dir.z * a.z < 0.0);
+                drawn.add(f64::from(u8::from(s.is_some())));
+                transmitted.add(f64::from(u8::from(t)));
+            }
+            check(&format!("{name}: sampled mass"), &drawn, total, 1e-3);
+            if it.is_opaque() {
+                assert_eq!(transmitted.mean(), 0.0);
+                assert!(far == 0.0, "{name}: density below an opaque interface");
+            } else {
+                check(
+                    &format!("{name}: transmitted mass"),
+                    &transmitted,
+                    far,
+                    1e-3,
+                );
+            }
+            if matches!(it.kind, Kind::Diffuse { .. }) {
+                assert!(
+                    (total - 1.0).abs() < 1e-3 && drawn.mean() == 1.0,
+                    "{name}: {total}"
+                );
+            }
+        }
+    }
+
+    /// Reciprocity of the radiance BSDF: f(a -> b) / eta_b^2 = f(b -> a) / eta_a^2 (eta of the
+    /// side each direction is on; a plain symmetry for reflection and for a conductor), over
+    /// pairs of directions on both sides.
+    #[test]
+    fn bsdf_is_reciprocal() {
+        let mut dirs = Vec::new();
+        for theta in [10.0, 35.0, 60.0, 80.0, 100.0, 125.0, 150.0, 170.0] {
+            for phi in [0.0, 70.0, 200.0] {
+                dirs.push(dir(theta, phi));
+            }
+        }
+        for it in [glass(), water_aniso(), gold_aniso()] {
+            let eta = |w: Vec3| {
+                if w.z > 0.0 {
+                    it.eta_above
+                } else {
+                    it.eta_below
+                }
+            };
+            let f = |a: Vec3, b: Vec3| it.eval(a, b) / b.z.abs() / (eta(b) * eta(b));
+            let mut nonzero = 0;
+            for &a in &dirs {
+                for &b in &dirs {
+                    let (ab, ba) = (f(a, b), f(b, a));
+                    assert!(
+                        close(ab, ba, 1e-3),
+                        "{:?}: {a} -> {b}: {ab} vs {ba}",
+                        it.kind
+                    );
+                    nonzero += usize::from(ab.max_element() > 0.0);
+                }
+            }
+            assert!(nonzero > 100, "{:?}: {nonzero} pairs carry light", it.kind);
+        }
+    }
+}

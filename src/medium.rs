@@ -228,6 +228,7 @@ mod tests {
     use super::*;
     use crate::rng::Sampler;
     use crate::sggx;
+    use crate::test_util::{check, seed, Mean, K};
 
     fn slab(phase: Phase, sigma_t: Rgb) -> Slab {
         Slab {
@@ -299,6 +300,149 @@ mod tests {
                     (coll[c] - want[c]).abs() < 4.5 * se_c[c],
                     "{w}: collided {coll} vs {want}"
                 );
+            }
+        }
+    }
+
+    /// `2 pi` times the integral over the cosine of `f(mu) hg(mu, g)`, midpoint rule in f64
+    /// (200k intervals: the sharpest lobe below, g = 0.95, is ~1e-3 wide in mu).
+    fn hg_moment(g: f32, f: impl Fn(f64) -> f64) -> f64 {
+        let n = 200_000;
+        let h = 2.0 / n as f64;
+        let mut s = 0.0;
+        for i in 0..n {
+            let mu = -1.0 + (i as f64 + 0.5) * h;
+            s += f(mu) * f64::from(hg(mu as f32, g)) * h;
+        }
+        2.0 * std::f64::consts::PI * s
+    }
+
+    /// Henyey-Greenstein is a density over the sphere, with mean cosine g and second moment
+    /// (1 + 2 g^2) / 3 (its Legendre coefficients are g^l), by quadrature.
+    #[test]
+    fn henyey_greenstein_is_normalised() {
+        for g in [-0.7, -0.3, 0.0, 0.5, 0.85, 0.95] {
+            let norm = hg_moment(g, |_| 1.0);
+            let m1 = hg_moment(g, |mu| mu);
+            let m2 = hg_moment(g, |mu| mu * mu);
+            let g64 = f64::from(g);
+            assert!((norm - 1.0).abs() < 2e-4, "g {g}: integrates to {norm}");
+            assert!((m1 - g64).abs() < 2e-4, "g {g}: mean cosine {m1}");
+            let want = (1.0 + 2.0 * g64 * g64) / 3.0;
+            assert!(
+                (m2 - want).abs() < 2e-4,
+                "g {g}: second moment {m2} vs {want}"
+            );
+        }
+    }
+
+    /// `sample_hg` draws from `hg`: the sampled cosines to the propagation direction have the
+    /// density's first two moments (by quadrature of `hg`), the azimuth is uniform (no mean
+    /// off the axis) and directions are unit. 800k samples: each moment check detects a 1%
+    /// bias (the hardest, the mean cosine at g = -0.3, needs ~700k).
+    #[test]
+    fn henyey_greenstein_sampling_matches_its_density() {
+        let dirs = [Vec3::new(0.3, -0.5, 0.8).normalize(), -Vec3::Z];
+        for (k, g) in [-0.3f32, 0.0, 0.5, 0.85].into_iter().enumerate() {
+            let dir = dirs[k % 2];
+            let f = crate::frame::Frame::around(dir);
+            let mut rng = Sampler::new(seed(400 + k as u64));
+            let (mut m1, mut m2) = (Mean::default(), Mean::default());
+            let mut side = [Mean::default(); 2];
+            for _ in 0..800_000 {
+                let b = sample_hg(dir, g, rng.next2());
+                assert!((b.length() - 1.0).abs() < 1e-5, "{b}");
+                let l = f.to_local(b);
+                m1.add(f64::from(l.z));
+                m2.add(f64::from(l.z * l.z));
+                side[0].add(f64::from(l.x));
+                side[1].add(f64::from(l.y));
+            }
+            if g != 0.0 {
+                check(
+                    &format!("HG g {g}: mean cosine"),
+                    &m1,
+                    hg_moment(g, |mu| mu),
+                    0.0,
+                );
+            } else {
+                assert!(
+                    m1.mean().abs() <= K * m1.se(),
+                    "g 0: mean cosine {}",
+                    m1.mean()
+                );
+            }
+            check(
+                &format!("HG g {g}: mean squared cosine"),
+                &m2,
+                hg_moment(g, |mu| mu * mu),
+                0.0,
+            );
+            for s in side {
+                assert!(
+                    s.mean().abs() <= K * s.se(),
+                    "g {g}: mean off the axis {}",
+                    s.mean()
+                );
+            }
+        }
+    }
+
+    /// Free flight over a segment: the probability of passing is the transmittance, and the
+    /// collision density integrates over each half of the segment to what the medium
+    /// scatters there, `albedo (T(t0) - T(t1))` per channel, for a grey medium (exact weights)
+    /// and for a chromatic one whose channel is chosen by a coloured throughput (the weights
+    /// divide by the mixture density over channels). 1M flights: each check detects a 1% bias.
+    #[test]
+    fn free_flight_matches_its_density() {
+        let len = 1.0;
+        let cases = [
+            (Rgb::splat(1.3), Rgb::ONE),
+            (Rgb::new(0.4, 1.0, 2.0), Rgb::new(1.0, 0.6, 0.3)),
+        ];
+        for (k, (sigma_t, beta)) in cases.into_iter().enumerate() {
+            let s = Slab {
+                thickness: len,
+                sigma_t,
+                albedo: Rgb::new(0.9, 0.6, 0.4),
+                phase: Phase::Hg(0.3),
+                scatters: true,
+            };
+            let dir = Vec3::new(0.2, 0.1, -0.97).normalize();
+            let mut rng = Sampler::new(seed(500 + k as u64));
+            // Per channel: passing, colliding in the first half, in the second half.
+            let mut acc = [[Mean::default(); 3]; 3];
+            for _ in 0..1_000_000 {
+                let (event, w) = match s.fly(len, beta, dir, rng.next2()) {
+                    Flight::Pass { weight } => (0, weight),
+                    Flight::Scatter { t, weight } => {
+                        assert!((0.0..len).contains(&t), "{t}");
+                        (if t < 0.5 * len { 1 } else { 2 }, weight)
+                    }
+                };
+                for c in 0..3 {
+                    for (e, m) in acc[c].iter_mut().enumerate() {
+                        m.add(if e == event { f64::from(w[c]) } else { 0.0 });
+                    }
+                }
+            }
+            for c in 0..3 {
+                let t = |x: f64| (-f64::from(sigma_t[c]) * x).exp();
+                let a = f64::from(s.albedo[c]);
+                let len = f64::from(len);
+                let want = [
+                    t(len),
+                    a * (1.0 - t(0.5 * len)),
+                    a * (t(0.5 * len) - t(len)),
+                ];
+                for (e, w) in want.into_iter().enumerate() {
+                    check(
+                        &format!("flight case {k}, channel {c}, event {e}"),
+                        &acc[c][e],
+                        w,
+                        0.0,
+                    );
+                }
             }
         }
     }

@@ -20,7 +20,7 @@
 use arrayvec::ArrayVec;
 use glam::Vec3;
 
-use crate::estimator::unidirectional::PathStats;
+use crate::estimator::PathStats;
 use crate::interface::Interface;
 use crate::rng::Sampler;
 use crate::stack::Stack;

@@ -66,7 +66,7 @@
 use arrayvec::ArrayVec;
 use glam::Vec3;
 
-use crate::estimator::unidirectional::{PathStats, PATH_CAP};
+use crate::estimator::{PathStats, PATH_CAP};
 use crate::interface::{Interface, Scatter};
 use crate::medium::Flight;
 use crate::rng::Sampler;

@@ -61,12 +61,12 @@
 //!   a vertex like any other, so light that crosses both interfaces without scattering in
 //!   between is counted too.
 //!
-//! `sample` and `pdf` are the shared ones (`unidirectional::sample_path`, `pdf.rs`).
+//! `sample` and `pdf` are the shared ones (`unidirectional::sample_path`, `mis_density.rs`).
 
 use arrayvec::ArrayVec;
 use glam::Vec3;
 
-use crate::estimator::unidirectional::{PathStats, PATH_CAP};
+use crate::estimator::{PathStats, PATH_CAP};
 use crate::interface::{Interface, Scatter};
 use crate::medium::Flight;
 use crate::rng::Sampler;

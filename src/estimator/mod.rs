@@ -23,6 +23,7 @@
 
 pub mod approximate;
 pub mod bidirectional;
+pub mod flight;
 pub mod mis_density;
 pub mod random_walk;
 pub mod unidirectional;
@@ -38,7 +39,15 @@ use crate::Rgb;
 
 /// Per-path counters every Monte Carlo estimator keeps (vertices, whether the safety cap on
 /// path length stopped it), and that cap.
-pub use unidirectional::{PathStats, PATH_CAP};
+/// Safety cap on vertices per path; Russian roulette ends paths long before it.
+pub const PATH_CAP: u32 = 1 << 16;
+
+/// What one path did: its vertices, and whether it reached `PATH_CAP`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PathStats {
+    pub vertices: u64,
+    pub cap_hit: bool,
+}
 
 /// What runs a stack (see the table above).
 #[derive(Clone, Copy, Debug)]

@@ -66,9 +66,9 @@
 use arrayvec::ArrayVec;
 use glam::Vec3;
 
+use crate::estimator::flight::{Event, Pos};
 use crate::estimator::{PathStats, PATH_CAP};
 use crate::interface::{Interface, Scatter};
-use crate::medium::Flight;
 use crate::rng::Sampler;
 use crate::stack::Stack;
 use crate::Rgb;
@@ -96,86 +96,6 @@ fn exterior_eta(stack: &Stack, w: Vec3) -> f32 {
     match stack.interfaces.last() {
         Some(last) if w.z < 0.0 => last.eta_below,
         _ => stack.exterior_ior,
-    }
-}
-
-/// Where the walk is inside a gap: slab index (-1 or `count` at the boundaries), depth `z`
-/// from the top of the gap and the depth of the top of the current slab.
-#[derive(Clone, Copy, Debug)]
-struct Pos {
-    gap: usize,
-    slab: i32,
-    z: f32,
-    slab_top: f32,
-}
-
-enum Event {
-    Scatter,
-    /// Reached the top (`up`) or bottom boundary of the gap.
-    Boundary {
-        up: bool,
-    },
-}
-
-impl Pos {
-    fn enter(stack: &Stack, gap: usize, from_top: bool) -> Pos {
-        let g = &stack.gaps[gap];
-        if from_top || g.count == 0 {
-            return Pos {
-                gap,
-                slab: if from_top { 0 } else { -1 },
-                z: if from_top { 0.0 } else { g.thickness },
-                slab_top: 0.0,
-            };
-        }
-        let last = g.count as i32 - 1;
-        Pos {
-            gap,
-            slab: last,
-            z: g.thickness,
-            slab_top: g.thickness - stack.slabs_of(gap)[last as usize].thickness,
-        }
-    }
-
-    /// Free flight along `dir`, slab by slab, until a collision or the gap's boundary.
-    fn fly(&mut self, stack: &Stack, dir: Vec3, beta: &mut Rgb, rng: &mut Sampler) -> Event {
-        let slabs = stack.slabs_of(self.gap);
-        let up = dir.z > 0.0;
-        let cos = dir.z.abs();
-        while self.slab >= 0 && (self.slab as usize) < slabs.len() {
-            let s = &slabs[self.slab as usize];
-            let depth = if up {
-                self.z - self.slab_top
-            } else {
-                self.slab_top + s.thickness - self.z
-            };
-            match s.fly(depth.max(0.0) / cos, *beta, dir, rng.next2()) {
-                Flight::Scatter { t, weight } => {
-                    *beta *= weight;
-                    let dz = (t * cos).min(depth);
-                    self.z += if up { -dz } else { dz };
-                    return Event::Scatter;
-                }
-                Flight::Pass { weight } => {
-                    *beta *= weight;
-                    if up {
-                        self.slab -= 1;
-                        if self.slab >= 0 {
-                            let t = slabs[self.slab as usize].thickness;
-                            self.slab_top -= t;
-                            self.z = self.slab_top + t;
-                        } else {
-                            self.z = 0.0;
-                        }
-                    } else {
-                        self.slab_top += s.thickness;
-                        self.slab += 1;
-                        self.z = self.slab_top;
-                    }
-                }
-            }
-        }
-        Event::Boundary { up }
     }
 }
 

@@ -194,7 +194,7 @@ pub fn par_light_path(
     n: u64,
     s0: u64,
 ) -> (V3, V3) {
-    use layered::estimator::unidirectional::{light_path, PathStats};
+    use layered::estimator::{unidirectional::light_path, PathStats};
     use layered::stack::{self, Reduce, Stack};
     let mut st = Stack::new();
     stack::resolve_into(m, &point(), Reduce::All, &mut |_| {}, &mut st).expect("resolve");

@@ -66,8 +66,9 @@ const ROULETTE_BELOW: f32 = 0.25;
 
 /// Medium vertices of an eval path that keep the weighted walk's roulette over a glossy or
 /// transmitting base (measured on the bench: thin scattering layers gain up to 1.5x in their
-/// absorbed channels, dense media lose little).
-const WEIGHTED_MEDIUM_VERTICES: u32 = 4;
+/// absorbed channels; 8 rather than 4 lifts the high-albedo channel of dense media at grazing,
+/// 0.4-0.6x -> 0.7-0.95x the random walk, at 10-25% of the best channels' lead).
+const WEIGHTED_MEDIUM_VERTICES: u32 = 8;
 
 /// Medium vertices of an eval path that keep the weighted walk's roulette: all of them over a
 /// Lambertian base, whose light comes back up through the media again and again (measured:

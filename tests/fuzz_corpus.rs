@@ -205,6 +205,34 @@ fn descriptor_target_corpus_and_generated() {
     );
 }
 
+/// The `descriptor` corpus is raw `LayeredMaterial` bytes, so a change of the struct's layout
+/// (a new field, a moved default) silently turns it into inputs that validation refuses and
+/// the campaign stops reaching the hot calls (after the fields added since campaign 2, and
+/// texture ids from 1, it validated 7 of 64 files and ran 100x faster). Most of the corpus
+/// must describe valid materials: when this fails, re-lay the corpus files for the new layout
+/// (SECURITY.md, campaign 3).
+#[test]
+fn descriptor_corpus_matches_the_layout() {
+    use layered::ffi::layered_validate;
+    use layered::LayeredStatus;
+    let corpus = files(&root().join("fuzz/corpus/descriptor"));
+    let valid = corpus
+        .iter()
+        .filter(|(_, d)| {
+            let texels = common::Texels::default();
+            let rest = &d[common::DESCRIPTOR_HEADER.min(d.len())..];
+            let m = common::material_from_bytes(rest, d.first().copied().unwrap_or(0), &texels);
+            unsafe { layered_validate(&m, std::ptr::null_mut()) == LayeredStatus::Ok }
+        })
+        .count();
+    assert!(
+        2 * valid >= corpus.len(),
+        "only {valid} of {} descriptor corpus files validate: the corpus no longer matches \
+         LayeredMaterial's layout",
+        corpus.len()
+    );
+}
+
 #[test]
 fn stack_target_corpus_and_generated() {
     campaign("stack", common::stack, usize::MAX, 0x5EED_0002);

@@ -25,6 +25,8 @@ say() { echo "$*" | tee -a "$results"; }
 test_args=()
 for t in $tests; do test_args+=(--test "$t"); done
 
+dirty=$(git diff --quiet HEAD -- src tests || echo ", with uncommitted changes")
+say "# $(date -u '+%F %H:%M') UTC, at $(git rev-parse --short HEAD)$dirty"
 for p in "${patches[@]}"; do
     name=$(basename "$p" .patch)
     copy=$scratch/src
@@ -32,11 +34,23 @@ for p in "${patches[@]}"; do
     mkdir -p "$copy"
     # The working tree as it is (tracked files, with their uncommitted changes).
     git ls-files -z | tar --null -T - -cf - | tar -xf - -C "$copy"
-    if ! (cd "$copy" && git apply --check "$root/$p" 2>/dev/null); then
+    # The copy lies inside this repository's work tree, where `git apply` would take a
+    # git-style patch's paths from the repository's top and silently skip them (outside the
+    # current directory): stop git's repository search at the scratch folder.
+    if ! (cd "$copy" && GIT_CEILING_DIRECTORIES=$scratch git apply --check "$root/$p" 2>/dev/null); then
         say "$name: DOES NOT APPLY (refresh the patch against the current source)"
         continue
     fi
-    (cd "$copy" && git apply "$root/$p")
+    (cd "$copy" && GIT_CEILING_DIRECTORIES=$scratch git apply "$root/$p")
+    # A mutant that changes no file would pass every test for the wrong reason.
+    changed=0
+    while IFS=$'\t' read -r _ _ f; do
+        cmp -s "$root/$f" "$copy/$f" || changed=1
+    done < <(cd "$copy" && GIT_CEILING_DIRECTORIES=$scratch git apply --numstat "$root/$p")
+    if [ "$changed" -eq 0 ]; then
+        say "$name: CHANGES NOTHING (the patch was not applied to the copy)"
+        continue
+    fi
     log=$scratch/$name.log
     # A "Tests: a b" line in the patch's header narrows the run to those binaries (to save
     # time where the mutated code cannot reach the others), unless LAYERED_MUTANT_TESTS is set.

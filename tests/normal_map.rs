@@ -240,3 +240,34 @@ fn a_tilted_rough_dielectric_keeps_sample_and_eval_totals_together() {
         "eval total {a} vs sampled {b} (se {se})"
     );
 }
+
+#[test]
+fn anisotropy_keeps_its_orientation_under_a_nearly_flat_map() {
+    // The micro-frame's tangent is the stack's x axis projected onto the mapped normal, so a
+    // map tilted by 0.06 degrees (about y) must leave an anisotropic conductor (alpha_u 0.1
+    // along x, alpha_v 0.4 along y) as it is. At these pairs the half vector leans 10-20
+    // degrees towards +-y, across the tilt: the tilt changes f by 1.2-1.8e-4 (measured),
+    // roughness turned by 90 degrees by a factor of several. eval is deterministic here (its
+    // standard error is 1e-9 of f), so the tolerance is relative, 5e-4.
+    static TINY: f32 = 0.06;
+    let mut l = LayeredLayer::conductor([0.2, 0.92, 1.1], [3.91, 2.45, 2.14], 0.1);
+    l.alpha_v = LayeredParam::constant(0.4);
+    let flat = material(&[l]);
+    let m = mapped(&[l], 0, &TINY);
+    let pairs = [
+        (dir(30.0, 90.0), dir(50.0, 270.0)),
+        (dir(60.0, 90.0), dir(20.0, 270.0)),
+    ];
+    for (k, (wi, wo)) in pairs.into_iter().enumerate() {
+        let (want, _) = eval_mean(&flat, wi, wo, 1, 0);
+        let (got, _) = eval_mean(&m, wi, wo, 64, 70 + k as u64);
+        for c in 0..3 {
+            assert!(
+                (got[c] - want[c]).abs() <= 5e-4 * want[c],
+                "pair {k}, channel {c}: {} under the map, {} without",
+                got[c],
+                want[c]
+            );
+        }
+    }
+}

@@ -247,7 +247,7 @@ fn anisotropy_keeps_its_orientation_under_a_nearly_flat_map() {
     // map tilted by 0.06 degrees (about y) must leave an anisotropic conductor (alpha_u 0.1
     // along x, alpha_v 0.4 along y) as it is. At these pairs the half vector leans 10-20
     // degrees towards +-y, across the tilt: the tilt changes f by 1.2-1.8e-4 (measured),
-    // roughness turned by 90 degrees by a factor of several. eval is deterministic here (its
+    // roughness turned by 90 degrees by a factor of about 10. eval is deterministic here (its
     // standard error is 1e-9 of f), so the tolerance is relative, 5e-4.
     static TINY: f32 = 0.06;
     let mut l = LayeredLayer::conductor([0.2, 0.92, 1.1], [3.91, 2.45, 2.14], 0.1);

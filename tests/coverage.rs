@@ -1,4 +1,4 @@
-//! Coverage per layer (issue 12): f = c f(with the layer) + (1 - c) f(without it and the
+//! Coverage per layer: f = c f(with the layer) + (1 - c) f(without it and the
 //! media below it), in eval, sample (albedo) and pdf.
 
 #![allow(clippy::neg_cmp_op_on_partial_ord)]

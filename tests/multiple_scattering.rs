@@ -1,4 +1,4 @@
-//! Multiple scattering on the microsurface (issue 12): white furnaces of the BSDF's value
+//! Multiple scattering on the microsurface: white furnaces of the BSDF's value
 //! (`eval`, independent of the walk that samples it), reciprocity, sampling against eval, the
 //! exact density of the mixture sampler, and the estimators agreeing on stacks.
 

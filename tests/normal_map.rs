@@ -1,4 +1,4 @@
-//! Microfacet-based normal mapping (issue 12): no black regions at large tilts, energy kept
+//! Microfacet-based normal mapping: no black regions at large tilts, energy kept
 //! under a strongly tilted map, and sampling consistent with eval and pdf.
 
 #![allow(clippy::neg_cmp_op_on_partial_ord)]

@@ -1,4 +1,4 @@
-//! SGGX microflake media (issue 13): the isotropic case against Henyey-Greenstein g = 0,
+//! SGGX microflake media: the isotropic case against Henyey-Greenstein g = 0,
 //! energy conservation, reciprocity, sample against eval, the estimators against each other,
 //! and closed forms for non-scattering anisotropic slabs. Tolerances are multiples of the
 //! estimated standard error.

@@ -1,4 +1,4 @@
-//! Thin-film interference (issue 12) against closed forms: zero thickness, the incoherent
+//! Thin-film interference against closed forms: zero thickness, the incoherent
 //! limit of a thick film, a quarter-wave anti-reflection coating, energy conservation, the
 //! spectral integral done directly, and the colour cycling with thickness.
 

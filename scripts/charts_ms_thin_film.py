@@ -1,12 +1,12 @@
 #!/usr/bin/env python3
-"""Charts of issue 12, drawn from the `layered` command-line tool (no plotting library):
+"""Charts of the multiple-scattering albedo and the thin film, drawn from the `layered` command-line tool (no plotting library):
 
 * docs/charts/ms_albedo.svg: directional albedo (30 degrees) of a rough clear coat over a white
   Lambertian base against the coat's roughness, with and without multiple scattering;
 * docs/charts/thin_film_rgb.svg: RGB reflectance at normal incidence of a film (IOR 1.33) on
   glass against the film's thickness (the colour convention of src/thin_film.rs).
 
-    python3 scripts/charts_issue12.py [path/to/layered]   # default: target/release/layered
+    python3 scripts/charts_ms_thin_film.py [path/to/layered]   # default: target/release/layered
 """
 import json
 import os

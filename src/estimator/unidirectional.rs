@@ -71,14 +71,17 @@ const ROULETTE_BELOW: f32 = 0.25;
 const WEIGHTED_MEDIUM_VERTICES: u32 = 8;
 
 /// Medium vertices of an eval path that keep the weighted walk's roulette: all of them over a
-/// Lambertian base, whose light comes back up through the media again and again (measured:
-/// 0.75x -> 1.3x the random walk in the high-albedo channels of a coated diffuse, 0.6x -> 1.2x
-/// for the mug at grazing), `WEIGHTED_MEDIUM_VERTICES` otherwise (over a conductor the analog
-/// roulette in dense media saves more time than it costs variance: car paint 0.65x -> 0.5x
-/// with the weighted walk throughout). A function of the stack, so either is unbiased.
+/// Lambertian base under a coat, whose light comes back down through the media again and
+/// again (measured: 0.75x -> 1.3x the random walk in the high-albedo channels of a coated
+/// diffuse, 0.6x -> 1.2x for the mug at grazing), `WEIGHTED_MEDIUM_VERTICES` otherwise: over
+/// a conductor the analog roulette in dense media saves more time than it costs variance (car
+/// paint 0.65x -> 0.5x with the weighted walk throughout), and an exposed medium (velvet) lets
+/// its light out at once (its weakest channel 0.55-0.8x -> 0.75-1.1x with the cap). A function
+/// of the stack, so either is unbiased.
 fn weighted_medium_vertices(stack: &Stack) -> u32 {
+    let exposed = stack.gaps[0].count > 0;
     match stack.interfaces.last().map(|it| &it.kind) {
-        Some(crate::interface::Kind::Diffuse { .. }) => u32::MAX,
+        Some(crate::interface::Kind::Diffuse { .. }) if !exposed => u32::MAX,
         _ => WEIGHTED_MEDIUM_VERTICES,
     }
 }

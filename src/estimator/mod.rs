@@ -61,6 +61,40 @@ pub enum Estimator<'a> {
     Approximate,
 }
 
+/// The power heuristic (exponent 2): the MIS weight of a strategy with density `p` against
+/// one with density `q`, computed as a ratio so that large densities (narrow lobes) do not
+/// overflow when squared. A delta strategy (`p` infinite) takes the whole weight from a
+/// finite one; two infinite densities give 0 (neither has a non-delta value there).
+#[inline]
+pub(crate) fn power(p: f32, q: f32) -> f32 {
+    if !(p > 0.0) {
+        return 0.0;
+    }
+    if !(q > 0.0) {
+        return 1.0;
+    }
+    let r = q / p;
+    if r.is_nan() {
+        return 0.0;
+    }
+    1.0 / (1.0 + r * r)
+}
+
+/// The factor that turns an estimate of f(wo -> wi) into one of f(wi -> wo), by the BSDF's
+/// reciprocity: 1 for reflection, `eta(wo)^2 / eta(wi)^2` for transmission (the exterior IOR
+/// on each direction's side).
+#[inline]
+pub(crate) fn reversal_factor(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
+    if (wi.z > 0.0) == (wo.z > 0.0) {
+        return 1.0;
+    }
+    let eta = |w: Vec3| match stack.interfaces.last() {
+        Some(last) if w.z < 0.0 => last.eta_below,
+        _ => stack.exterior_ior,
+    };
+    (eta(wo) / eta(wi)).powi(2)
+}
+
 /// The single interface a stack reduces to, if it does.
 #[inline]
 pub fn single_interface(stack: &Stack) -> Option<&Interface> {

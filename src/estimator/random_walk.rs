@@ -67,7 +67,7 @@ use arrayvec::ArrayVec;
 use glam::Vec3;
 
 use crate::estimator::flight::{Event, Pos};
-use crate::estimator::{PathStats, PATH_CAP};
+use crate::estimator::{power, reversal_factor, PathStats, PATH_CAP};
 use crate::interface::{Interface, Scatter};
 use crate::rng::Sampler;
 use crate::stack::Stack;
@@ -83,20 +83,7 @@ pub fn eval_path(
     stats: &mut PathStats,
 ) -> Rgb {
     // pbrt's walk starts at the viewer.
-    let f = walk(stack, wo, wi, rng, stats);
-    if (wi.z > 0.0) == (wo.z > 0.0) {
-        f
-    } else {
-        f * (exterior_eta(stack, wo) / exterior_eta(stack, wi)).powi(2)
-    }
-}
-
-/// IOR of the exterior on the side of `w`.
-fn exterior_eta(stack: &Stack, w: Vec3) -> f32 {
-    match stack.interfaces.last() {
-        Some(last) if w.z < 0.0 => last.eta_below,
-        _ => stack.exterior_ior,
-    }
+    walk(stack, wo, wi, rng, stats) * reversal_factor(stack, wi, wo)
 }
 
 /// The geometry of the target side, fixed for the whole path.
@@ -265,24 +252,6 @@ fn chain(stack: &Stack, t: &Target, rng: &mut Sampler, stats: &mut PathStats) ->
             pdf: f32::INFINITY,
         });
     }
-}
-
-/// Power heuristic (pbrt's choice) of a strategy with density `p` against one with `q`;
-/// an infinite density is a delta strategy, which takes the whole weight.
-#[inline]
-fn power(p: f32, q: f32) -> f32 {
-    if !(p > 0.0) {
-        return 0.0;
-    }
-    if !(q > 0.0) {
-        return 1.0;
-    }
-    let r = q / p;
-    if r.is_nan() {
-        // Both infinite: neither strategy has a non-delta value here.
-        return 0.0;
-    }
-    1.0 / (1.0 + r * r)
 }
 
 /// Which outcomes an interface vertex samples.

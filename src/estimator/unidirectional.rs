@@ -53,7 +53,7 @@ use arrayvec::ArrayVec;
 use glam::Vec3;
 
 use crate::estimator::flight::{Event, Pos};
-use crate::estimator::{PathStats, PATH_CAP};
+use crate::estimator::{power, reversal_factor, PathStats, PATH_CAP};
 use crate::interface::Interface;
 use crate::rng::Sampler;
 use crate::stack::{Stack, MAX};
@@ -121,14 +121,10 @@ impl Exit {
             self.n - g
         }
     }
-    /// Gap with chain index `k`.
+    /// Gap with chain index `k` (the map between gaps and chain indices is its own inverse).
     #[inline]
     fn gap(&self, k: usize) -> usize {
-        if self.top {
-            k
-        } else {
-            self.n - k
-        }
+        self.k(k)
     }
     /// Gap on the exit side of interface `j`.
     #[inline]
@@ -176,15 +172,14 @@ struct Link {
 /// Tilted (normal-mapped) smooth interfaces do not close the loop and are left out.
 fn echo(stack: &Stack, exit: Exit, k: usize, u: Vec3) -> (Rgb, Option<(Vec3, Rgb)>) {
     let planar_smooth = |it: &Interface| it.smooth && it.frame.is_none();
-    let n = stack.n();
-    if k + 1 > n || !planar_smooth(&stack.interfaces[exit.interface_of(k + 1)]) {
-        return (Rgb::ONE, None);
-    }
-    let near = (k >= 1).then(|| &stack.interfaces[exit.interface_of(k)]);
-    if near.is_some_and(|it| !planar_smooth(it)) {
+    if k + 1 > stack.n() {
         return (Rgb::ONE, None);
     }
     let far = &stack.interfaces[exit.interface_of(k + 1)];
+    let near = (k >= 1).then(|| &stack.interfaces[exit.interface_of(k)]);
+    if !planar_smooth(far) || near.is_some_and(|it| !planar_smooth(it)) {
+        return (Rgb::ONE, None);
+    }
     let g = exit.gap(k);
     let Some(rf) = far.sample_reflection(u, [0.0; 2]) else {
         return (Rgb::ONE, None);
@@ -477,25 +472,6 @@ fn four_weights(p1: f32, pc: f32, pf: f32, pr: f32, x: f32) -> [f32; 4] {
     }
 }
 
-/// Two-strategy MIS weight of the strategy with density `a` against `b`: the power heuristic
-/// (exponent 2). Measured on the bench, it beats the balance heuristic where a Lambertian or
-/// glossy base meets a rough coat (coated diffuse, absorbing gap: 0.7x -> 0.9-1.0x the random
-/// walk in the absorbed channels; coated conductor near the peak: 0.8x -> 1.1x), since one of
-/// the two strategies is the far better one over most of the domain.
-#[inline]
-fn power(a: f32, b: f32) -> f32 {
-    if !(a > 0.0) {
-        return 0.0;
-    }
-    // As a ratio, so that large densities (narrow lobes) do not overflow when squared.
-    let r = b / a;
-    if r.is_finite() {
-        1.0 / (1.0 + r * r)
-    } else {
-        0.0
-    }
-}
-
 /// Scalar optical depth (channel mean) of the *scattering* slabs of gap `g`, below depth `z` of
 /// slab `from` (or the whole gap): where the walk crosses them it survives a collision only by
 /// chance, with probability about `exp(-depth / |cos|)` (see `crossing`).
@@ -575,13 +551,7 @@ pub fn eval_path(
     // 0.95-1.15x the random walk). Reciprocity makes both directions estimate the same f;
     // normal maps break it, so their stacks keep the order.
     if wo.z.abs() < wi.z.abs() && reciprocal(stack) {
-        let f = light_path(stack, wo, wi, rng, stats);
-        return if (wi.z > 0.0) == (wo.z > 0.0) {
-            f
-        } else {
-            // f(wi -> wo) = f(wo -> wi) eta(wo)^2 / eta(wi)^2.
-            f * (exterior_eta(stack, wo) / exterior_eta(stack, wi)).powi(2)
-        };
+        return light_path(stack, wo, wi, rng, stats) * reversal_factor(stack, wi, wo);
     }
     light_path(stack, wi, wo, rng, stats)
 }
@@ -590,14 +560,6 @@ pub fn eval_path(
 /// everything but normal-mapped (tilted) interfaces.
 fn reciprocal(stack: &Stack) -> bool {
     stack.interfaces.iter().all(|it| it.frame.is_none())
-}
-
-/// IOR of the exterior on the side of `w`.
-fn exterior_eta(stack: &Stack, w: Vec3) -> f32 {
-    match stack.interfaces.last() {
-        Some(last) if w.z < 0.0 => last.eta_below,
-        _ => stack.exterior_ior,
-    }
 }
 
 /// One path of the paper's estimator with light entering along `wi` and the chain from `wo`

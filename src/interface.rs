@@ -785,6 +785,18 @@ impl Interface {
     /// on its side), samples where it came from on the other side by refracting `u`.
     pub fn chain_step(&self, u: Vec3, r: [f32; 2]) -> Option<ChainStep> {
         let s = self.sample_transmission_exact(u, r)?;
+        if !s.is_delta() && !self.stochastic() {
+            // A closed-form BSDF: the reverse value from the sampler's own weight
+            // fc(u -> b) / p by reciprocity, f(b -> u) = f(u -> b) (eta_u / eta_b)^2 (saves
+            // an eval per link).
+            let (eta_u, eta_b) = self.etas(u);
+            let k = (eta_u / eta_b).powi(2) * u.z.abs() / s.dir.z.abs();
+            return Some(ChainStep {
+                dir: s.dir,
+                ratio: s.weight * k,
+                pdf: s.pdf,
+            });
+        }
         if !s.is_delta() {
             return Some(ChainStep {
                 dir: s.dir,
@@ -1003,6 +1015,38 @@ mod tests {
                 );
             }
             assert!(drawn > 3000, "{name}: {drawn} samples of 4000");
+        }
+    }
+
+    /// A chain step's ratio is fc(b -> u) / pdf (`chain_step` takes it from the sampler's
+    /// weight by reciprocity when the BSDF has a closed form), with and without a thin film,
+    /// from both sides.
+    #[test]
+    fn chain_step_ratio_is_reverse_fc_over_pdf() {
+        let film = Some(crate::thin_film::Film {
+            thickness_nm: 400.0,
+            ior: 1.35,
+        });
+        let filmed = Interface { film, ..glass() };
+        for (name, it, u) in [
+            ("glass, leaving up", glass(), dir(40.0, 20.0)),
+            ("glass, leaving down", glass(), dir(150.0, -60.0)),
+            ("anisotropic water", water_aniso(), dir(70.0, 120.0)),
+            ("thin film", filmed, dir(35.0, 10.0)),
+            ("thin film, leaving down", filmed, dir(160.0, 10.0)),
+        ] {
+            let mut rng = Sampler::new(seed(301));
+            let mut drawn = 0;
+            for _ in 0..2000 {
+                let Some(s) = it.chain_step(u, rng.next2()) else {
+                    continue;
+                };
+                drawn += 1;
+                let want = it.eval(s.dir, u) / s.pdf;
+                assert!(close(s.ratio, want, 1e-3), "{name}: {} vs {want}", s.ratio);
+                assert!((s.pdf - it.pdf_transmission(u, s.dir)).abs() <= 1e-3 * s.pdf);
+            }
+            assert!(drawn > 1000, "{name}: {drawn} steps of 2000");
         }
     }
 

@@ -193,6 +193,55 @@ fn agrees_on_a_transmissive_stack() {
     );
 }
 
+/// Gaps that do not scatter, where the unidirectional chain draws several samples of the
+/// direction under the exit interface (`exit_samples`): an absorbing gap over a Lambertian
+/// base, and a clear gap between two rough dielectrics seen in transmission (exit below).
+#[test]
+fn agrees_over_gaps_without_scattering() {
+    let absorbing = material(&[
+        LayeredLayer::dielectric(1.5, 0.2),
+        LayeredLayer::medium(0.5, [0.2, 0.8, 2.0], [0.0; 3], 0.0),
+        LayeredLayer::diffuse([0.8; 3]),
+    ]);
+    let u = LayeredEstimator::Unidirectional;
+    agree(
+        "absorbing gap",
+        &absorbing,
+        u,
+        dir(0.0, 0.0),
+        dir(10.0, 0.0),
+        4.5,
+    );
+    agree(
+        "absorbing gap, oblique",
+        &absorbing,
+        u,
+        dir(60.0, 0.0),
+        dir(40.0, 180.0),
+        4.5,
+    );
+    let clear = material(&[
+        LayeredLayer::dielectric(1.3, 0.2),
+        LayeredLayer::dielectric(1.5, 0.3),
+    ]);
+    agree(
+        "clear gap, through",
+        &clear,
+        u,
+        dir(30.0, 0.0),
+        dir(145.0, 185.0),
+        4.5,
+    );
+    agree(
+        "clear gap, reflected",
+        &clear,
+        u,
+        dir(20.0, 0.0),
+        dir(35.0, 160.0),
+        4.5,
+    );
+}
+
 /// Three rough interfaces with media in both inner gaps. Next-event estimation goes only
 /// through the top, so light from the deeper gap is found by the walk alone (noisier than the
 /// other estimators, and what this test checks).

@@ -21,9 +21,18 @@
 //! interface-interface case the paper mentions: a reflection vertex followed by a straight
 //! crossing of the gap can be connected by the chain direction (`w_A`) or by its own sampled
 //! direction and a transmission connection at the next interface (`w_B`); the power heuristic
-//! weighs the chain's density against the reflection's. A transmission connection right after
-//! the entry has no competitor (`w_B = 1`); after any other vertex it is not made (`w_B = 0`).
-//! Medium vertices use the chain only (the paper's choice).
+//! weighs the chain's density against the reflection's. The entry's refraction by a rough
+//! interface is paired the same way (light that enters on the side away from the exit, i.e.
+//! transmission): connected there by the chain, or by its own sampled direction and a
+//! transmission connection at the next interface; the paper's `w_B = 1` there left a narrow
+//! lobe to be found by the chain alone (measured: transmission through two rough dielectrics
+//! 0.01-0.03x -> 1.3-1.6x the random walk). After any other vertex a transmission connection
+//! is not made (`w_B = 0`). Medium vertices use the chain only (the paper's choice).
+//!
+//! **Exit samples**: over a gap that does not scatter, the chain draws `EXIT_SAMPLES`
+//! independent samples of its first link and every vertex of that gap connects to each with
+//! weight `1 / n` (a multi-sample MIS: the competing strategies count `n` times the chain's
+//! density); see `exit_samples`.
 //!
 //! **Beyond the paper** (for glossy bases under a rough top, where the paper's method loses to
 //! the bidirectional one): the chain link under the top is reflected backwards by the base
@@ -197,10 +206,43 @@ fn echo(stack: &Stack, exit: Exit, k: usize, u: Vec3) -> (Rgb, Option<(Vec3, Rgb
     (e, Some((m, mirror)))
 }
 
+/// Samples of the chain's first link drawn when the gap under the exit interface does not
+/// scatter (see `exit_samples`).
+const EXIT_SAMPLES: usize = 3;
+
+/// How many independent samples of link 1 (the direction under the exit interface) the
+/// chain draws. Over a gap without scattering every vertex there is an interface vertex,
+/// whose connection is cheap next to a path, and the spread of link 1 through the rough exit
+/// interface is then the leading variance (a clear or absorbing gap modulates it by the base
+/// lobe and the transmittance). Measured on the bench against one sample, at the random walk's
+/// efficiency: coated diffuse over an absorbing gap 0.74-0.85x -> 1.0-4x in its absorbed
+/// channels, lacquered metal (clear and absorbing gaps, the teapot, pbrt's coated conductor)
+/// 1.0-1.15x -> 1.7-2.6x at normal and near-specular pairs, no pair worse beyond noise; with
+/// a scattering gap (medium vertices connect too, each at a phase function and a
+/// transmittance per sample) 1.2-1.4x -> 0.9-1.2x, so one sample there. The three-way MIS
+/// weighs one link; a stochastic exit interface pays a walk per sample.
+fn exit_samples(stack: &Stack, exit: Exit, tw: bool) -> usize {
+    if tw || stack.n() < 2 {
+        return 1;
+    }
+    let it = &stack.interfaces[exit.interface_of(1)];
+    let scatters = stack.slabs_of(exit.gap(1)).iter().any(|s| s.scatters);
+    if it.smooth || it.is_opaque() || it.stochastic() || scatters {
+        1
+    } else {
+        EXIT_SAMPLES
+    }
+}
+
 /// The chain of directions from the exit, extended lazily as the walk goes deeper.
 struct Chain {
     links: ArrayVec<Link, { MAX + 1 }>,
     rng: Sampler,
+    /// Number of independent samples of link 1 (`exit_samples`); the deeper links continue
+    /// from the first.
+    n1: usize,
+    /// All samples of link 1 once drawn (`firsts`); broken ones have `a = 0`.
+    firsts: ArrayVec<Link, EXIT_SAMPLES>,
 }
 
 impl Chain {
@@ -215,7 +257,50 @@ impl Chain {
         Chain {
             links,
             rng: Sampler::new(seed),
+            n1: 1,
+            firsts: ArrayVec::new(),
         }
+    }
+
+    /// Link `k1` sampled from the link before it (`a = 0` when the step fails).
+    fn step(&mut self, stack: &Stack, exit: Exit, k1: usize, prev: Link) -> Link {
+        let it = &stack.interfaces[exit.interface_of(k1)];
+        let gap_prev = exit.gap(k1 - 1);
+        // The sampled direction points away from the interface into the deeper gap; the link
+        // stores the direction light travels there, towards the exit.
+        match it.chain_step(prev.u, self.rng.next2()) {
+            Some(s) => {
+                let (e, mirror) = echo(stack, exit, k1, -s.dir);
+                let a = prev.a * stack.gap_transmittance(gap_prev, prev.u) * s.ratio * e;
+                Link {
+                    u: -s.dir,
+                    a,
+                    pdf: s.pdf,
+                    mirror,
+                }
+            }
+            None => Link {
+                u: prev.u,
+                a: Rgb::ZERO,
+                pdf: 0.0,
+                mirror: None,
+            },
+        }
+    }
+
+    /// All `n1` samples of link 1, the first being `get(.., 1)`'s (which may be broken
+    /// while the others are not, so callers skip links with `a = 0` and divide by `n1`).
+    fn firsts(&mut self, stack: &Stack, exit: Exit) -> &[Link] {
+        if self.firsts.is_empty() {
+            self.get(stack, exit, 1);
+            let (l0, l1) = (self.links[0], self.links[1]);
+            self.firsts.push(l1);
+            for _ in 1..self.n1 {
+                let l = self.step(stack, exit, 1, l0);
+                self.firsts.push(l);
+            }
+        }
+        &self.firsts
     }
 
     /// Link `k`, or None when the chain is broken above it (total internal reflection).
@@ -226,28 +311,7 @@ impl Chain {
             if prev.a == Rgb::ZERO {
                 return None;
             }
-            let it = &stack.interfaces[exit.interface_of(k1)];
-            let gap_prev = exit.gap(k1 - 1);
-            // The sampled direction points away from the interface into the deeper gap; the link
-            // stores the direction light travels there, towards the exit.
-            let link = match it.chain_step(prev.u, self.rng.next2()) {
-                Some(s) => {
-                    let (e, mirror) = echo(stack, exit, k1, -s.dir);
-                    let a = prev.a * stack.gap_transmittance(gap_prev, prev.u) * s.ratio * e;
-                    Link {
-                        u: -s.dir,
-                        a,
-                        pdf: s.pdf,
-                        mirror,
-                    }
-                }
-                None => Link {
-                    u: prev.u,
-                    a: Rgb::ZERO,
-                    pdf: 0.0,
-                    mirror: None,
-                },
-            };
+            let link = self.step(stack, exit, k1, prev);
             self.links.push(link);
         }
         let l = self.links[k];
@@ -268,6 +332,10 @@ enum Prev {
     /// direction, and, when the light came straight from `DownFrom`, that density, the
     /// density of the reflection sampled backwards (from the reflected direction) and `x`.
     ExitReflection(f32, Option<(f32, f32, f32)>),
+    /// The entry's refraction by a rough interface (after smooth ones only), towards the exit,
+    /// with the density of its direction: like a reflection on the exit side, the next
+    /// interface's transmission connection competes with the chain connection made there.
+    Entered(f32),
     Other,
 }
 
@@ -289,6 +357,8 @@ fn next_prev(prev: Prev, reflected: bool, from_exit_side: bool, delta: bool, pdf
             Prev::ExitReflection(p, _) if p == f32::INFINITY => prev,
             _ => Prev::Other,
         }
+    } else if prev == Prev::Entry && !from_exit_side {
+        Prev::Entered(pdf)
     } else {
         Prev::Other
     }
@@ -507,6 +577,36 @@ fn crossing(depth: f32, dir: Vec3) -> f32 {
     }
 }
 
+/// The connections of an interface vertex under the gap below the exit interface (light
+/// arriving along `a` on the exit side, or the entry's refraction into that gap; `own` is
+/// the density of the vertex's sampler) to the chain's `n1` samples of link 1: each with
+/// weight `1 / n1` and the power heuristic against the vertex's own sampling, whose
+/// competitor is now `n1` samples of the chain's density (its transmission connection at the
+/// exit interface counts them the same way). The gap does not scatter (`exit_samples`), so
+/// its connections and sampled crossings carry the same transmittance.
+fn connect_firsts(
+    stack: &Stack,
+    it: &Interface,
+    chain: &mut Chain,
+    exit: Exit,
+    a: Vec3,
+    own: impl Fn(Vec3) -> f32,
+) -> Rgb {
+    let n = chain.n1 as f32;
+    let gap = exit.gap(1);
+    let mut f = Rgb::ZERO;
+    for l in chain.firsts(stack, exit) {
+        if l.a == Rgb::ZERO {
+            continue;
+        }
+        let w = power(n * l.pdf, own(l.u));
+        if w > 0.0 {
+            f += it.eval(a, l.u) * stack.gap_transmittance(gap, l.u) * l.a * (w / n);
+        }
+    }
+    f
+}
+
 /// Light arriving at the interface `j` along `dir`: `(index, from above)`. None = leaves.
 #[inline]
 fn boundary_interface(stack: &Stack, gap: usize, up: bool) -> Option<(usize, bool)> {
@@ -600,6 +700,7 @@ pub fn light_path(
         let g = stack.interfaces[1].ggx;
         (g.ax * g.ay).sqrt() < NARROW_ALPHA
     };
+    chain.n1 = exit_samples(stack, exit, tw);
     let refl = if tw {
         Reflected::new(stack, &mut chain, exit, rng)
     } else {
@@ -671,7 +772,19 @@ pub fn light_path(
                 let a = -dir;
                 let from_exit_side = exit.towards(a);
                 let eg = exit.exit_gap(j);
-                if !it.smooth {
+                let outer = outermost(stack, j, above);
+                // The density of this vertex's own sampler (below) producing `u`.
+                let own = |u: Vec3| {
+                    if outer {
+                        it.pdf_transmission(a, u)
+                    } else {
+                        it.pdf(a, u)
+                    }
+                };
+                let entering = !from_exit_side && prev == Prev::Entry;
+                if !it.smooth && exit.k(eg) == 1 && chain.n1 > 1 && (from_exit_side || entering) {
+                    f += beta * connect_firsts(stack, it, &mut chain, exit, a, own);
+                } else if !it.smooth {
                     if let Some(l) = chain.get(stack, exit, exit.k(eg)) {
                         let w = if from_exit_side {
                             // A chain link refracted by a smooth interface has no competitor.
@@ -686,15 +799,25 @@ pub fn light_path(
                             }
                         } else {
                             match prev {
-                                Prev::Entry => 1.0,
+                                Prev::Entry if exit.k(eg) == 0 => 1.0,
+                                Prev::Entry => {
+                                    let depth = scattering_depth(stack, eg, None);
+                                    power(l.pdf, own(l.u) * crossing(depth, l.u))
+                                }
                                 Prev::ExitReflection(p, _) if p == f32::INFINITY => 1.0,
                                 Prev::ExitReflection(p, Some((p1, pr, x))) if j == 0 => {
                                     let pf = p * crossing(depth1, a);
                                     four_weights(p1, it.pdf_transmission(l.u, a), pf, pr, x)[1]
                                 }
-                                Prev::ExitReflection(p, _) => {
+                                Prev::ExitReflection(p, _) | Prev::Entered(p) => {
                                     let depth = scattering_depth(stack, pos.gap, None);
-                                    power(p * crossing(depth, a), it.pdf_transmission(l.u, a))
+                                    // Through the exit interface the chain has n1 samples.
+                                    let n = if exit.k(eg) == 0 {
+                                        chain.n1 as f32
+                                    } else {
+                                        1.0
+                                    };
+                                    power(p * crossing(depth, a), n * it.pdf_transmission(l.u, a))
                                 }
                                 Prev::DownFrom(..) | Prev::Other => 0.0,
                             }
@@ -729,7 +852,7 @@ pub fn light_path(
                             * w;
                     }
                 }
-                let s = if outermost(stack, j, above) {
+                let s = if outer {
                     it.sample_transmission(a, rng.next2())
                 } else {
                     it.sample(a, rng.next3())

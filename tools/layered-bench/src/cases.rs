@@ -7,15 +7,23 @@ use crate::cli::Config;
 use crate::estimators::{APPROX, BASELINES, ESTIMATORS, MC, UNI};
 use crate::inputs::{with_estimator, Material, Pair};
 use crate::measure::{approx_run, available, curve, long_run, Approx, CurvePoint};
-use crate::stats::{agreement, combine, rel_sq_err, Stats};
+use crate::stats::{agreement, combine, merge_all, rel_sq_err, Stats};
+
+/// Rounds of the long runs: each estimator runs `1 / ROUNDS` of its budget per round, in an
+/// order that turns with the round, so that a slow spell of the shared machine falls on all of
+/// them alike; the rounds also give the jackknife error of the efficiency ratios.
+pub const ROUNDS: usize = 8;
 
 /// Everything measured on one material at one direction pair.
 #[derive(Clone, Debug)]
 pub struct Case {
     pub material: String,
     pub pair: Pair,
-    /// Long runs per Monte Carlo estimator (uni, bi, rw); None when the estimator failed.
+    /// Long runs per Monte Carlo estimator (uni, bi, rw), all rounds merged; None when the
+    /// estimator failed.
     pub long: [Option<Stats>; 3],
+    /// The rounds of each long run (`ROUNDS`, interleaved between the estimators).
+    pub rounds: [Vec<Stats>; 3],
     /// Status of a failed estimator, per estimator.
     pub failed: [Option<LayeredStatus>; 4],
     pub reference: [f64; 3],
@@ -46,6 +54,51 @@ impl Case {
                 (vb[c] * tb) / (vu[c] * tu)
             }
         }))
+    }
+    /// Standard error of `ln eff_ratio(e)` per channel: the jackknife over the rounds (each
+    /// left out in turn, from ours and the baseline alike), which sees both the variance
+    /// estimates' noise and the machine's timing noise between rounds.
+    pub fn eff_ratio_log_se(&self, e: usize) -> Option<[f64; 3]> {
+        let (ru, rb) = (&self.rounds[UNI], &self.rounds[e]);
+        let k = ru.len().min(rb.len());
+        if k < 2 {
+            return None;
+        }
+        let ratio = |skip: usize| -> [f64; 3] {
+            let u = merge_all(
+                ru.iter()
+                    .take(k)
+                    .enumerate()
+                    .filter(|&(i, _)| i != skip)
+                    .map(|x| x.1),
+            );
+            let b = merge_all(
+                rb.iter()
+                    .take(k)
+                    .enumerate()
+                    .filter(|&(i, _)| i != skip)
+                    .map(|x| x.1),
+            );
+            let (vu, vb) = (u.var(), b.var());
+            let (tu, tb) = (u.secs_per_sample(), b.secs_per_sample());
+            std::array::from_fn(|c| ((vb[c] * tb) / (vu[c] * tu)).ln())
+        };
+        let thetas: Vec<[f64; 3]> = (0..k).map(ratio).collect();
+        let kf = k as f64;
+        Some(std::array::from_fn(|c| {
+            let mean = thetas.iter().map(|t| t[c]).sum::<f64>() / kf;
+            let ss = thetas.iter().map(|t| (t[c] - mean).powi(2)).sum::<f64>();
+            ((kf - 1.0) / kf * ss).sqrt()
+        }))
+    }
+    /// Whether ours is below baseline `e` beyond the noise in some channel: the ratio times
+    /// exp(2 standard errors of its logarithm) is still below 1.
+    pub fn clearly_below(&self, e: usize) -> Option<bool> {
+        let (r, se) = (self.eff_ratio(e)?, self.eff_ratio_log_se(e)?);
+        Some(
+            (0..3)
+                .any(|c| r[c].is_finite() && se[c].is_finite() && r[c] * (2.0 * se[c]).exp() < 1.0),
+        )
     }
     /// Ours over the better baseline per channel (the issue-9 target: at least 1 everywhere).
     pub fn eff_ratio_best(&self) -> Option<[f64; 3]> {
@@ -85,6 +138,7 @@ pub fn run_material(cfg: &Config, mat: &Material, pairs: &[Pair], seed_base: u64
             material: mat.name.clone(),
             pair: pair.clone(),
             long: [None, None, None],
+            rounds: [Vec::new(), Vec::new(), Vec::new()],
             failed: [None; 4],
             reference: [0.0; 3],
             reference_se: [0.0; 3],
@@ -94,20 +148,35 @@ pub fn run_material(cfg: &Config, mat: &Material, pairs: &[Pair], seed_base: u64
             approx: None,
         };
         for e in MC {
-            let seed = seed_base + ((pi as u64) << 40) + ((e as u64) << 36);
-            match available(&ms[e], pair).and_then(|_| {
-                long_run(
+            if let Err(st) = available(&ms[e], pair) {
+                case.failed[e] = Some(st);
+            }
+        }
+        for round in 0..ROUNDS {
+            for i in 0..MC.len() {
+                let e = MC[(i + round) % MC.len()];
+                if case.failed[e].is_some() {
+                    continue;
+                }
+                let seed =
+                    seed_base + ((pi as u64) << 40) + ((e as u64) << 36) + ((round as u64) << 31);
+                match long_run(
                     &ms[e],
                     &pair.wi,
                     &pair.wo,
                     seed,
-                    cfg.long_secs,
-                    1000,
+                    cfg.long_secs / ROUNDS as f64,
+                    1000 / ROUNDS as u64,
                     u64::MAX,
-                )
-            }) {
-                Ok(s) => case.long[e] = Some(s),
-                Err(st) => case.failed[e] = Some(st),
+                ) {
+                    Ok(s) => case.rounds[e].push(s),
+                    Err(st) => case.failed[e] = Some(st),
+                }
+            }
+        }
+        for e in MC {
+            if case.failed[e].is_none() && !case.rounds[e].is_empty() {
+                case.long[e] = Some(merge_all(&case.rounds[e]));
             }
         }
         // Reference: inverse-variance combination of the long runs, per channel.

@@ -52,6 +52,35 @@ impl Stats {
     pub fn invalid(&self) -> u64 {
         self.nan + self.inf + self.neg
     }
+    /// The statistics of both runs together (Chan et al.'s pairwise update).
+    pub fn merge(&self, o: &Stats) -> Stats {
+        let n = self.n + o.n;
+        if n == 0 {
+            return *self;
+        }
+        let (a, b) = (self.n as f64, o.n as f64);
+        let mut out = Stats {
+            n,
+            secs: self.secs + o.secs,
+            zeros: self.zeros + o.zeros,
+            nan: self.nan + o.nan,
+            inf: self.inf + o.inf,
+            neg: self.neg + o.neg,
+            ..Stats::default()
+        };
+        for c in 0..3 {
+            let d = o.mean[c] - self.mean[c];
+            out.mean[c] = self.mean[c] + d * b / (a + b);
+            out.m2[c] = self.m2[c] + o.m2[c] + d * d * a * b / (a + b);
+        }
+        out
+    }
+}
+
+/// All runs merged into one.
+pub fn merge_all<'a>(runs: impl IntoIterator<Item = &'a Stats>) -> Stats {
+    runs.into_iter()
+        .fold(Stats::default(), |acc, s| acc.merge(s))
 }
 
 /// Denominator of relative errors per channel: the reference, floored at 1e-3 of its largest

@@ -163,3 +163,40 @@ fn loglog_interpolation_is_exact_on_power_laws() {
     }
     assert!(loglog_interp(&[], 1.0, -1.0).is_nan());
 }
+
+/// Rounds merged pairwise give the statistics of the whole run, and the tiny run's cases carry
+/// every round with a finite jackknife error.
+#[test]
+fn rounds_merge_into_the_whole_run() {
+    use crate::stats::{merge_all, Stats};
+    let xs: Vec<[f32; 3]> = (0..1000)
+        .map(|i| {
+            let x = ((i * 7919) % 1000) as f32 / 1000.0;
+            [x, x * x, 1.0 - x]
+        })
+        .collect();
+    let mut whole = Stats::default();
+    xs.iter().for_each(|&x| whole.push(x));
+    let parts: Vec<Stats> = xs
+        .chunks(137)
+        .map(|c| {
+            let mut s = Stats::default();
+            c.iter().for_each(|&x| s.push(x));
+            s
+        })
+        .collect();
+    let merged = merge_all(&parts);
+    assert_eq!(merged.n, whole.n);
+    for c in 0..3 {
+        assert!((merged.mean[c] - whole.mean[c]).abs() < 1e-12);
+        assert!((merged.var()[c] - whole.var()[c]).abs() < 1e-9 * whole.var()[c]);
+    }
+    let (_, _, _, cases) = tiny_run();
+    for c in &cases {
+        assert_eq!(c.rounds[0].len(), crate::cases::ROUNDS);
+        for b in BASELINES {
+            let se = c.eff_ratio_log_se(b).expect("rounds");
+            assert!(se.iter().all(|s| s.is_finite() && *s >= 0.0), "{se:?}");
+        }
+    }
+}

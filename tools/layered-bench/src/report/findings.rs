@@ -3,7 +3,7 @@
 use std::fmt::Write as _;
 
 use super::{fx, Report};
-use crate::cases::Case;
+use crate::cases::{Case, ROUNDS};
 use crate::estimators::{APPROX, BASELINES, BI, ESTIMATORS, RW, SHORT, UNI};
 use crate::stats::rel_var;
 
@@ -364,14 +364,21 @@ struct RatioSummary {
     pub hi: (f64, String),
     /// (lowest channel, case) of the cases with a channel below 1.
     pub below: Vec<(f64, String)>,
+    /// Those of them below 1 beyond the noise (`Case::clearly_below`).
+    pub clearly: Vec<(f64, String)>,
     pub cases: usize,
 }
 
-fn summarise(r: &Report, ratio: impl Fn(&Case) -> Option<[f64; 3]>) -> Option<RatioSummary> {
+fn summarise(
+    r: &Report,
+    ratio: impl Fn(&Case) -> Option<[f64; 3]>,
+    clearly: impl Fn(&Case) -> bool,
+) -> Option<RatioSummary> {
     let mut logs = Vec::new();
     let mut lo = (f64::INFINITY, String::new());
     let mut hi = (0.0, String::new());
     let mut below = Vec::new();
+    let mut clear = Vec::new();
     let mut cases = 0;
     for c in r.cases {
         let Some(x) = ratio(c) else {
@@ -395,18 +402,23 @@ fn summarise(r: &Report, ratio: impl Fn(&Case) -> Option<[f64; 3]>) -> Option<Ra
         }
         if m < 1.0 {
             below.push((m, format!("{} / {}", c.material, c.pair.name)));
+            if clearly(c) {
+                clear.push((m, format!("{} / {}", c.material, c.pair.name)));
+            }
         }
     }
     if logs.is_empty() {
         return None;
     }
     below.sort_by(|a, b| a.0.total_cmp(&b.0));
+    clear.sort_by(|a, b| a.0.total_cmp(&b.0));
     Some(RatioSummary {
         n: logs.len(),
         geo: (logs.iter().sum::<f64>() / logs.len() as f64).exp(),
         lo,
         hi,
         below,
+        clearly: clear,
         cases,
     })
 }
@@ -422,14 +434,27 @@ fn baseline_findings(r: &Report) -> String {
             .collect::<Vec<_>>()
             .join(", ")
     };
-    match summarise(r, Case::eff_ratio_best) {
+    let any_clearly = |c: &Case| BASELINES.iter().any(|&b| c.clearly_below(b) == Some(true));
+    let beyond = |t: &RatioSummary| {
+        format!(
+            "; {} of them below beyond the noise (ratio × e^(2σ) < 1, σ the jackknife error of its logarithm over \
+             the {ROUNDS} interleaved rounds){}",
+            t.clearly.len(),
+            if t.clearly.is_empty() {
+                String::new()
+            } else {
+                format!(": {}", list(&t.clearly))
+            }
+        )
+    };
+    match summarise(r, Case::eff_ratio_best, any_clearly) {
         Some(t) => {
             let met = t.below.is_empty() && t.geo >= 2.0;
             let _ = writeln!(
                 o,
                 "- **Target (ours ≥ 1× the efficiency of the better baseline on every material, direction pair and \
                  channel, and ≥ 2× on the geometric mean): {}** Geometric mean {:.2}× over {} channel cases; {} of \
-                 {} cases have a channel below 1×{}.",
+                 {} cases have a channel below 1×{}{}.",
                 if met { "met." } else { "not met." },
                 t.geo,
                 t.n,
@@ -439,7 +464,8 @@ fn baseline_findings(r: &Report) -> String {
                     String::new()
                 } else {
                     format!(": {}", list(&t.below))
-                }
+                },
+                beyond(&t)
             );
         }
         None => {
@@ -451,11 +477,11 @@ fn baseline_findings(r: &Report) -> String {
         }
     }
     for b in BASELINES {
-        if let Some(t) = summarise(r, |c| c.eff_ratio(b)) {
+        if let Some(t) = summarise(r, |c| c.eff_ratio(b), |c| c.clearly_below(b) == Some(true)) {
             let _ = writeln!(
                 o,
                 "- **Against {} ({})**: efficiency ratio geometric mean {:.2}×, from {:.2}× ({}) to {:.2}× ({}); \
-                 a channel below 1× on {} of {} cases.",
+                 a channel below 1× on {} of {} cases, {} of them beyond the noise.",
                 SHORT[b],
                 ESTIMATORS[b].1,
                 t.geo,
@@ -464,7 +490,8 @@ fn baseline_findings(r: &Report) -> String {
                 t.hi.0,
                 t.hi.1,
                 t.below.len(),
-                t.cases
+                t.cases,
+                t.clearly.len()
             );
         }
     }

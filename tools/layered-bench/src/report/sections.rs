@@ -3,6 +3,7 @@
 use std::fmt::Write as _;
 
 use super::{fsecs, fx, Report};
+use crate::cases::ROUNDS;
 use crate::estimators::{APPROX, BASELINES, BI, ESTIMATORS, RW, SHORT, UNI};
 use crate::stats::{rel_den, rel_var};
 use crate::table1::Table1;
@@ -68,8 +69,11 @@ pub fn efficiency(r: &Report, o: &mut String) {
         "Efficiency = 1/(variance of one path × CPU seconds per one-path `layered_eval` call), from the long runs \
          ({} CPU-seconds per estimator and case). The ratios are ours over each baseline per RGB channel (GHZ18 = \
          bidirectional, RW = random walk); **bold** marks a channel below 1× (a baseline ahead), *italics* one \
-         below the 2× target against GHZ18. `rel. σ` is the relative standard deviation of one path.\n",
-        cfg.long_secs
+         below the 2× target against GHZ18, and † a channel below 1× beyond the noise (the ratio × e^(2σ) < 1, σ \
+         the jackknife error of the ratio's logarithm over the {} rounds in which the estimators took turns). \
+         `rel. σ` is the relative standard deviation of one path.\n",
+        cfg.long_secs,
+        ROUNDS
     );
     let _ = writeln!(
         o,
@@ -91,10 +95,13 @@ pub fn efficiency(r: &Report, o: &mut String) {
             })
         };
         let ratio = |b: usize| {
+            let se = c.eff_ratio_log_se(b).unwrap_or([f64::NAN; 3]);
             c.eff_ratio(b)
                 .map_or(["–".to_string(), "–".into(), "–".into()], |r| {
-                    r.map(|x| {
-                        if x.is_finite() && x < 1.0 {
+                    std::array::from_fn::<(f64, f64), 3, _>(|ch| (r[ch], se[ch])).map(|(x, se)| {
+                        if x.is_finite() && x * (2.0 * se).exp() < 1.0 {
+                            format!("**{}**†", fx(x))
+                        } else if x.is_finite() && x < 1.0 {
                             format!("**{}**", fx(x))
                         } else if x.is_finite() && x < 2.0 && b == BI {
                             format!("*{}*", fx(x))

@@ -56,11 +56,20 @@ echo "results.sh: reference renders (2 x ${ref_t} s, unidirectional, ${w}x${h})"
     >"$img/ref_a.log" 2>&1 || true
 "$pt" --estimator unidirectional --time "$ref_t" --seed 2002 --out "$img/ref_b" "${scene[@]}" \
     >"$img/ref_b.log" 2>&1 || true
-for e in unidirectional bidirectional random_walk approximate; do
-    echo "results.sh: equal-time render, $e (${t} s)" >&2
-    # Exit status 2 (library calls failed) is recorded in the log and reported on the page.
-    "$pt" --estimator "$e" --time "$t" --seed 7 --out "$img/$e" --reference "$img/ref_a.pfm" \
-        "${scene[@]}" >"$img/$e.log" 2>&1 || true
+# Equal time in rounds: each estimator renders t / rounds seconds per round, in an order that
+# turns with the round, so that a slow spell of the shared machine falls on all of them alike;
+# the bench averages each estimator's rounds (weighted by their sample counts).
+rounds=4
+tr=$(awk "BEGIN { print $t / $rounds }")
+estimators=(unidirectional bidirectional random_walk approximate)
+echo "results.sh: equal-time renders, ${#estimators[@]} estimators x $rounds rounds of ${tr} s" >&2
+for r in $(seq 0 $((rounds - 1))); do
+    for i in "${!estimators[@]}"; do
+        e=${estimators[$(( (i + r) % ${#estimators[@]} ))]}
+        # Exit status 2 (library calls failed) is recorded in the log and reported on the page.
+        "$pt" --estimator "$e" --time "$tr" --seed $((7 + 1000 * r)) --out "$img/$e.r$r" \
+            "${scene[@]}" >"$img/$e.r$r.log" 2>&1 || true
+    done
 done
 
 target/release/layered-bench $quick --out docs/results --md docs/results.md --images "$img" \

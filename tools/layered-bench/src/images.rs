@@ -122,6 +122,99 @@ fn heat(t: f64) -> RGBColor {
 
 /// Reads `<dir>/ref_a.pfm`, `<dir>/ref_b.pfm` (two reference halves, different seeds) and
 /// `<dir>/<estimator>.pfm` + `.log` (the host's output); writes the side-by-side PNG.
+/// One estimator's equal-time render: the host's log(s), the image, its samples per pixel
+/// and seconds.
+pub(crate) struct Render {
+    pub log: String,
+    pub img: Result<Pfm, String>,
+    pub spp: Option<u64>,
+    pub seconds: Option<f64>,
+}
+
+/// Samples per pixel and seconds from a host log ("rendered WxH, N spp, ... in S s ...").
+fn log_figures(log: &str) -> (Option<u64>, Option<f64>) {
+    let spp = log.split("rendered ").nth(1).and_then(|s| {
+        s.split(", ")
+            .nth(1)
+            .and_then(|x| x.trim_end_matches(" spp").parse::<u64>().ok())
+    });
+    let seconds = log
+        .split(" in ")
+        .nth(1)
+        .and_then(|s| s.split(" s ").next())
+        .and_then(|x| x.trim().parse::<f64>().ok());
+    (spp, seconds)
+}
+
+/// The render of estimator `name`: its rounds `NAME.rK.pfm` / `.log` (K = 0, 1, ...; see
+/// scripts/results.sh) averaged with their sample counts as weights, samples and seconds
+/// summed; or a single `NAME.pfm` / `.log`.
+pub(crate) fn read_render(dir: &Path, name: &str) -> Render {
+    let rounds: Vec<String> = (0..)
+        .map(|k| format!("{name}.r{k}"))
+        .take_while(|b| dir.join(format!("{b}.log")).exists())
+        .collect();
+    if rounds.is_empty() {
+        let log = std::fs::read_to_string(dir.join(format!("{name}.log"))).unwrap_or_default();
+        let (spp, seconds) = log_figures(&log);
+        let img = read_pfm(&dir.join(format!("{name}.pfm")));
+        return Render {
+            log,
+            img,
+            spp,
+            seconds,
+        };
+    }
+    let mut r = Render {
+        log: String::new(),
+        img: Err("no rounds".into()),
+        spp: Some(0),
+        seconds: Some(0.0),
+    };
+    let mut acc: Option<(Pfm, f64)> = None;
+    for b in &rounds {
+        let log = std::fs::read_to_string(dir.join(format!("{b}.log"))).unwrap_or_default();
+        let (spp, seconds) = log_figures(&log);
+        r.log.push_str(&log);
+        r.spp = r.spp.zip(spp).map(|(a, b)| a + b);
+        r.seconds = r.seconds.zip(seconds).map(|(a, b)| a + b);
+        let img = match (read_pfm(&dir.join(format!("{b}.pfm"))), spp) {
+            (Ok(img), Some(n)) if n > 0 => img,
+            (Err(e), _) => {
+                r.img = Err(e);
+                return r;
+            }
+            _ => {
+                r.img = Err(format!("{b}: no sample count in its log"));
+                return r;
+            }
+        };
+        let wt = spp.unwrap_or(0) as f64;
+        acc = Some(match acc {
+            None => {
+                let px = img.px.iter().map(|&x| (f64::from(x) * wt) as f32).collect();
+                (Pfm { px, ..img }, wt)
+            }
+            Some((mut a, w)) if (a.w, a.h) == (img.w, img.h) => {
+                for (x, y) in a.px.iter_mut().zip(&img.px) {
+                    *x = (f64::from(*x) + f64::from(*y) * wt) as f32;
+                }
+                (a, w + wt)
+            }
+            Some(_) => {
+                r.img = Err(format!("{b}: size differs from the first round"));
+                return r;
+            }
+        });
+    }
+    if let Some((mut a, w)) = acc {
+        a.px.iter_mut()
+            .for_each(|x| *x = (f64::from(*x) / w) as f32);
+        r.img = Ok(a);
+    }
+    r
+}
+
 pub fn run_images(cfg: &Config, dir: &Path) -> ImageResult {
     let ra = read_pfm(&dir.join("ref_a.pfm"))?;
     let rb = read_pfm(&dir.join("ref_b.pfm"))?;
@@ -147,19 +240,14 @@ pub fn run_images(cfg: &Config, dir: &Path) -> ImageResult {
     let mut rows = Vec::new();
     let mut imgs: Vec<(String, Option<Vec<f32>>)> = Vec::new();
     for (_, name) in ESTIMATORS {
-        let log = std::fs::read_to_string(dir.join(format!("{name}.log"))).unwrap_or_default();
-        let spp = log.split("rendered ").nth(1).and_then(|s| {
-            s.split(", ")
-                .nth(1)
-                .and_then(|x| x.trim_end_matches(" spp").parse::<u64>().ok())
-        });
-        let seconds = log
-            .split(" in ")
-            .nth(1)
-            .and_then(|s| s.split(" s ").next())
-            .and_then(|x| x.trim().parse::<f64>().ok());
+        let Render {
+            log,
+            img,
+            spp,
+            seconds,
+        } = read_render(dir, name);
         let failed = log.contains("library calls failed");
-        match read_pfm(&dir.join(format!("{name}.pfm"))) {
+        match img {
             Ok(img) if (img.w, img.h) == (w, h) && !failed => {
                 let mut mse = 0.0;
                 let mut rel = 0.0;

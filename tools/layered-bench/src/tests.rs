@@ -9,7 +9,7 @@ use layered::{LayeredLayer, LayeredMaterial};
 use crate::cases::{run_material, Case};
 use crate::cli::parse;
 use crate::estimators::BASELINES;
-use crate::images::read_pfm;
+use crate::images::{read_pfm, read_render};
 use crate::inputs::{Material, Pair};
 use crate::report::{markdown, Report};
 use crate::sampling::sample_stats;
@@ -199,4 +199,36 @@ fn rounds_merge_into_the_whole_run() {
             assert!(se.iter().all(|s| s.is_finite() && *s >= 0.0), "{se:?}");
         }
     }
+}
+
+/// An estimator's render rounds are averaged with their sample counts as weights, samples and
+/// seconds summed.
+#[test]
+fn render_rounds_average_by_sample_count() {
+    let dir = std::env::temp_dir().join(format!("layered-bench-rounds-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (k, spp, v) in [(0, 1, 1.0f32), (1, 3, 5.0)] {
+        let mut f = std::fs::File::create(dir.join(format!("x.r{k}.pfm"))).unwrap();
+        write!(f, "PF\n1 1\n-1.0\n").unwrap();
+        for _ in 0..3 {
+            f.write_all(&v.to_le_bytes()).unwrap();
+        }
+        std::fs::write(
+            dir.join(format!("x.r{k}.log")),
+            format!("rendered 1x1, {spp} spp, 2 threads, in 2.500 s (0.1 Mpaths/s): x\n"),
+        )
+        .unwrap();
+    }
+    let r = read_render(&dir, "x");
+    assert_eq!(r.spp, Some(4));
+    assert_eq!(r.seconds, Some(5.0));
+    let img = r.img.unwrap();
+    assert!(
+        img.px.iter().all(|&x| (x - 4.0).abs() < 1e-6),
+        "{:?}",
+        img.px
+    );
+    std::fs::remove_file(dir.join("x.r1.pfm")).unwrap();
+    assert!(read_render(&dir, "x").img.is_err());
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -267,7 +267,10 @@ pub fn images(r: &Report, o: &mut String) {
             let _ = writeln!(
                 o,
                 "`c_examples/pathtracer --estimator NAME --time T` on `scenes/demo` (every material's estimator \
-                 set by the host), all CPUs, against a long unidirectional reference; {}. MSE per pixel and channel \
+                 set by the host), all CPUs, in rounds (scripts/results.sh: each estimator renders T / rounds \
+                 seconds per round, the order turning with the round, so that the shared machine's slow spells fall \
+                 on all of them alike; a row is its rounds averaged by sample count, spp and seconds summed), \
+                 against a long unidirectional reference; {}. MSE per pixel and channel \
                  of linear radiance; relative MSE as the host computes it (mean of (x − ref)² / (ref² + 0.01)).\n",
                 note.clone().unwrap_or_default()
             );

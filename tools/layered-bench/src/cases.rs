@@ -44,16 +44,7 @@ impl Case {
     }
     /// Ours over baseline `e` per channel (inf when ours has zero variance and theirs does not).
     pub fn eff_ratio(&self, e: usize) -> Option<[f64; 3]> {
-        let (u, b) = (self.long[UNI].as_ref()?, self.long[e].as_ref()?);
-        let (vu, vb) = (u.var(), b.var());
-        let (tu, tb) = (u.secs_per_sample(), b.secs_per_sample());
-        Some(std::array::from_fn(|c| {
-            if vu[c] == 0.0 && vb[c] == 0.0 {
-                f64::NAN
-            } else {
-                (vb[c] * tb) / (vu[c] * tu)
-            }
-        }))
+        Some(ratio(self.long[UNI].as_ref()?, self.long[e].as_ref()?))
     }
     /// Standard error of `ln eff_ratio(e)` per channel: the jackknife over the rounds (each
     /// left out in turn, from ours and the baseline alike), which sees both the variance
@@ -64,26 +55,19 @@ impl Case {
         if k < 2 {
             return None;
         }
-        let ratio = |skip: usize| -> [f64; 3] {
-            let u = merge_all(
-                ru.iter()
-                    .take(k)
+        // All rounds of a run but one, merged.
+        let without = |rounds: &[Stats], skip: usize| {
+            merge_all(
+                rounds[..k]
+                    .iter()
                     .enumerate()
                     .filter(|&(i, _)| i != skip)
                     .map(|x| x.1),
-            );
-            let b = merge_all(
-                rb.iter()
-                    .take(k)
-                    .enumerate()
-                    .filter(|&(i, _)| i != skip)
-                    .map(|x| x.1),
-            );
-            let (vu, vb) = (u.var(), b.var());
-            let (tu, tb) = (u.secs_per_sample(), b.secs_per_sample());
-            std::array::from_fn(|c| ((vb[c] * tb) / (vu[c] * tu)).ln())
+            )
         };
-        let thetas: Vec<[f64; 3]> = (0..k).map(ratio).collect();
+        let thetas: Vec<[f64; 3]> = (0..k)
+            .map(|skip| ratio(&without(ru, skip), &without(rb, skip)).map(f64::ln))
+            .collect();
         let kf = k as f64;
         Some(std::array::from_fn(|c| {
             let mean = thetas.iter().map(|t| t[c]).sum::<f64>() / kf;
@@ -91,14 +75,17 @@ impl Case {
             ((kf - 1.0) / kf * ss).sqrt()
         }))
     }
-    /// Whether ours is below baseline `e` beyond the noise in some channel: the ratio times
+    /// Per channel, whether ours is below baseline `e` beyond the noise: the ratio times
     /// exp(2 standard errors of its logarithm) is still below 1.
-    pub fn clearly_below(&self, e: usize) -> Option<bool> {
+    pub fn clearly_below_channels(&self, e: usize) -> Option<[bool; 3]> {
         let (r, se) = (self.eff_ratio(e)?, self.eff_ratio_log_se(e)?);
-        Some(
-            (0..3)
-                .any(|c| r[c].is_finite() && se[c].is_finite() && r[c] * (2.0 * se[c]).exp() < 1.0),
-        )
+        Some(std::array::from_fn(|c| {
+            r[c].is_finite() && se[c].is_finite() && r[c] * (2.0 * se[c]).exp() < 1.0
+        }))
+    }
+    /// Whether ours is below baseline `e` beyond the noise in some channel.
+    pub fn clearly_below(&self, e: usize) -> Option<bool> {
+        Some(self.clearly_below_channels(e)?.contains(&true))
     }
     /// Ours over the better baseline per channel (the issue-9 target: at least 1 everywhere).
     pub fn eff_ratio_best(&self) -> Option<[f64; 3]> {
@@ -247,6 +234,20 @@ pub fn run_material(cfg: &Config, mat: &Material, pairs: &[Pair], seed_base: u64
         }
     }
     cases
+}
+
+/// Efficiency of run `b` over run `u` per channel, 1/(var · s per sample) each (NaN when
+/// both have zero variance).
+fn ratio(u: &Stats, b: &Stats) -> [f64; 3] {
+    let (vu, vb) = (u.var(), b.var());
+    let (tu, tb) = (u.secs_per_sample(), b.secs_per_sample());
+    std::array::from_fn(|c| {
+        if vu[c] == 0.0 && vb[c] == 0.0 {
+            f64::NAN
+        } else {
+            (vb[c] * tb) / (vu[c] * tu)
+        }
+    })
 }
 
 /// Mean curve of a material over its direction pairs (an "image" of the pairs): at each N the

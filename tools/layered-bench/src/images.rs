@@ -148,38 +148,27 @@ fn log_figures(log: &str) -> (Option<u64>, Option<f64>) {
 
 /// The render of estimator `name`: its rounds `NAME.rK.pfm` / `.log` (K = 0, 1, ...; see
 /// scripts/results.sh) averaged with their sample counts as weights, samples and seconds
-/// summed; or a single `NAME.pfm` / `.log`.
+/// summed.
 pub(crate) fn read_render(dir: &Path, name: &str) -> Render {
-    let rounds: Vec<String> = (0..)
-        .map(|k| format!("{name}.r{k}"))
-        .take_while(|b| dir.join(format!("{b}.log")).exists())
-        .collect();
-    if rounds.is_empty() {
-        let log = std::fs::read_to_string(dir.join(format!("{name}.log"))).unwrap_or_default();
-        let (spp, seconds) = log_figures(&log);
-        let img = read_pfm(&dir.join(format!("{name}.pfm")));
-        return Render {
-            log,
-            img,
-            spp,
-            seconds,
-        };
-    }
     let mut r = Render {
         log: String::new(),
-        img: Err("no rounds".into()),
+        img: Err(format!("{name}: no render rounds")),
         spp: Some(0),
         seconds: Some(0.0),
     };
-    let mut acc: Option<(Pfm, f64)> = None;
-    for b in &rounds {
-        let log = std::fs::read_to_string(dir.join(format!("{b}.log"))).unwrap_or_default();
+    // Sum of spp-weighted pixels, the image size and the total weight.
+    let mut acc: Option<(Vec<f64>, (usize, usize))> = None;
+    for k in 0.. {
+        let b = format!("{name}.r{k}");
+        let Ok(log) = std::fs::read_to_string(dir.join(format!("{b}.log"))) else {
+            break;
+        };
         let (spp, seconds) = log_figures(&log);
         r.log.push_str(&log);
         r.spp = r.spp.zip(spp).map(|(a, b)| a + b);
         r.seconds = r.seconds.zip(seconds).map(|(a, b)| a + b);
-        let img = match (read_pfm(&dir.join(format!("{b}.pfm"))), spp) {
-            (Ok(img), Some(n)) if n > 0 => img,
+        let (img, n) = match (read_pfm(&dir.join(format!("{b}.pfm"))), spp) {
+            (Ok(img), Some(n)) if n > 0 => (img, n as f64),
             (Err(e), _) => {
                 r.img = Err(e);
                 return r;
@@ -189,28 +178,18 @@ pub(crate) fn read_render(dir: &Path, name: &str) -> Render {
                 return r;
             }
         };
-        let wt = spp.unwrap_or(0) as f64;
-        acc = Some(match acc {
-            None => {
-                let px = img.px.iter().map(|&x| (f64::from(x) * wt) as f32).collect();
-                (Pfm { px, ..img }, wt)
-            }
-            Some((mut a, w)) if (a.w, a.h) == (img.w, img.h) => {
-                for (x, y) in a.px.iter_mut().zip(&img.px) {
-                    *x = (f64::from(*x) + f64::from(*y) * wt) as f32;
-                }
-                (a, w + wt)
-            }
-            Some(_) => {
-                r.img = Err(format!("{b}: size differs from the first round"));
-                return r;
-            }
-        });
+        let (sum, size) = acc.get_or_insert_with(|| (vec![0.0; img.px.len()], (img.w, img.h)));
+        if *size != (img.w, img.h) {
+            r.img = Err(format!("{b}: size differs from the first round"));
+            return r;
+        }
+        for (a, &x) in sum.iter_mut().zip(&img.px) {
+            *a += f64::from(x) * n;
+        }
     }
-    if let Some((mut a, w)) = acc {
-        a.px.iter_mut()
-            .for_each(|x| *x = (f64::from(*x) / w) as f32);
-        r.img = Ok(a);
+    if let (Some((sum, (w, h))), Some(total)) = (acc, r.spp) {
+        let px = sum.iter().map(|a| (a / total as f64) as f32).collect();
+        r.img = Ok(Pfm { w, h, px });
     }
     r
 }

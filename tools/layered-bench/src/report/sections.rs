@@ -95,20 +95,22 @@ pub fn efficiency(r: &Report, o: &mut String) {
             })
         };
         let ratio = |b: usize| {
-            let se = c.eff_ratio_log_se(b).unwrap_or([f64::NAN; 3]);
+            let clear = c.clearly_below_channels(b).unwrap_or([false; 3]);
             c.eff_ratio(b)
                 .map_or(["–".to_string(), "–".into(), "–".into()], |r| {
-                    std::array::from_fn::<(f64, f64), 3, _>(|ch| (r[ch], se[ch])).map(|(x, se)| {
-                        if x.is_finite() && x * (2.0 * se).exp() < 1.0 {
-                            format!("**{}**†", fx(x))
-                        } else if x.is_finite() && x < 1.0 {
-                            format!("**{}**", fx(x))
-                        } else if x.is_finite() && x < 2.0 && b == BI {
-                            format!("*{}*", fx(x))
-                        } else {
-                            fx(x)
-                        }
-                    })
+                    std::array::from_fn::<(f64, bool), 3, _>(|ch| (r[ch], clear[ch])).map(
+                        |(x, clear)| {
+                            if clear {
+                                format!("**{}**†", fx(x))
+                            } else if x.is_finite() && x < 1.0 {
+                                format!("**{}**", fx(x))
+                            } else if x.is_finite() && x < 2.0 && b == BI {
+                                format!("*{}*", fx(x))
+                            } else {
+                                fx(x)
+                            }
+                        },
+                    )
                 })
                 .join(" | ")
         };

@@ -215,9 +215,9 @@ const EXIT_SAMPLES: usize = 3;
 /// whose connection is cheap next to a path, and the spread of link 1 through the rough exit
 /// interface is then the leading variance (a clear or absorbing gap modulates it by the base
 /// lobe and the transmittance). Measured on the bench against one sample, at the random walk's
-/// efficiency: coated diffuse over an absorbing gap 0.74-0.85x -> 1.0-4x in its absorbed
+/// efficiency: coated diffuse over an absorbing gap 0.74-0.88x -> 1.0-3.9x in its absorbed
 /// channels, lacquered metal (clear and absorbing gaps, the teapot, pbrt's coated conductor)
-/// 1.0-1.15x -> 1.7-2.6x at normal and near-specular pairs, no pair worse beyond noise; with
+/// 1.0-1.4x -> 2.0-3.3x at normal and near-specular pairs, no pair worse beyond noise; with
 /// a scattering gap (medium vertices connect too, each at a phase function and a
 /// transmittance per sample) 1.2-1.4x -> 0.9-1.2x, so one sample there. The three-way MIS
 /// weighs one link; a stochastic exit interface pays a walk per sample.

@@ -464,7 +464,8 @@ impl Reflected {
             up: s.dir,
             a,
             p_rev: s.pdf,
-            p_fwd: base.pdf(s.dir, l.u) * crossing(scattering_depth(stack, 1, None), l.u),
+            p_fwd: WalkSampler::at(stack, 1, true).pdf(base, s.dir, l.u)
+                * crossing(scattering_depth(stack, 1, None), l.u),
             p_chain: l.pdf,
         })
     }
@@ -504,7 +505,7 @@ impl Reflected2 {
             up2: -s.dir,
             a,
             p_rev: s.pdf,
-            p_down: top.pdf(s.dir, d) * crossing(depth1, d),
+            p_down: WalkSampler::at(stack, 0, false).pdf(top, s.dir, d) * crossing(depth1, d),
         })
     }
 }
@@ -624,6 +625,55 @@ fn outermost(stack: &Stack, j: usize, above: bool) -> bool {
         j == 0 && stack.gaps[0].count == 0
     } else {
         j + 1 == stack.n() && stack.gaps[stack.n()].count == 0
+    }
+}
+
+/// The sampler of the walk at interface `j` seen from `above`: transmission only where a
+/// reflection leaves the stack at once, reflection only where a transmission does (eval counts
+/// light that leaves only through its connections, so the weight carries the Fresnel factor
+/// instead of a choice that ends the path), both otherwise.
+#[derive(Clone, Copy, PartialEq)]
+enum WalkSampler {
+    Transmission,
+    Reflection,
+    Both,
+}
+
+impl WalkSampler {
+    #[inline]
+    fn at(stack: &Stack, j: usize, above: bool) -> WalkSampler {
+        if outermost(stack, j, above) {
+            WalkSampler::Transmission
+        } else if outermost(stack, j, !above) {
+            WalkSampler::Reflection
+        } else {
+            WalkSampler::Both
+        }
+    }
+
+    #[inline]
+    fn sample(
+        self,
+        it: &Interface,
+        a: Vec3,
+        rng: &mut Sampler,
+    ) -> Option<crate::interface::Scatter> {
+        match self {
+            WalkSampler::Transmission => it.sample_transmission(a, rng.next2()),
+            WalkSampler::Reflection => it.sample_reflection(a, rng.next2()),
+            WalkSampler::Both => it.sample(a, rng.next3()),
+        }
+    }
+
+    /// Density of `sample` producing `b`, for the MIS weights of the strategies that compete
+    /// with the walk's own direction.
+    #[inline]
+    fn pdf(self, it: &Interface, a: Vec3, b: Vec3) -> f32 {
+        match self {
+            WalkSampler::Transmission => it.pdf_transmission(a, b),
+            WalkSampler::Reflection => it.pdf_reflection(a, b),
+            WalkSampler::Both => it.pdf(a, b),
+        }
     }
 }
 
@@ -772,15 +822,9 @@ pub fn light_path(
                 let a = -dir;
                 let from_exit_side = exit.towards(a);
                 let eg = exit.exit_gap(j);
-                let outer = outermost(stack, j, above);
+                let walk = WalkSampler::at(stack, j, above);
                 // The density of this vertex's own sampler (below) producing `u`.
-                let own = |u: Vec3| {
-                    if outer {
-                        it.pdf_transmission(a, u)
-                    } else {
-                        it.pdf(a, u)
-                    }
-                };
+                let own = |u: Vec3| walk.pdf(it, a, u);
                 let entering = !from_exit_side && prev == Prev::Entry;
                 if !it.smooth && exit.k(eg) == 1 && chain.n1 > 1 && (from_exit_side || entering) {
                     f += beta * connect_firsts(stack, it, &mut chain, exit, a, own);
@@ -791,11 +835,11 @@ pub fn light_path(
                             if exit.k(eg) == 0 || l.pdf == f32::INFINITY {
                                 1.0
                             } else if let (true, 1, Prev::DownFrom(p1, x)) = (tw, j, prev) {
-                                let pf = it.pdf(a, l.u) * crossing(depth1, l.u);
+                                let pf = own(l.u) * crossing(depth1, l.u);
                                 four_weights(p1, l.pdf, pf, it.pdf(l.u, a), x)[0]
                             } else {
                                 let depth = scattering_depth(stack, eg, None);
-                                power(l.pdf, it.pdf(a, l.u) * crossing(depth, l.u))
+                                power(l.pdf, own(l.u) * crossing(depth, l.u))
                             }
                         } else {
                             match prev {
@@ -835,13 +879,13 @@ pub fn light_path(
                         Prev::ExitReflection(p, _) => fourth(it.pdf(d, a), p, a, depth1),
                         _ => 0.0,
                     };
-                    let w = r.weight(it.pdf(a, d) * crossing(depth1, d), x);
+                    let w = r.weight(own(d) * crossing(depth1, d), x);
                     f += beta * it.eval(a, d) * stack.gap_transmittance(1, d) * r.a * w;
                 }
                 if let (1, true, Some(r), Some(r2)) = (j, above, refl, refl2) {
                     // A base vertex sending light up to the top and back along the twice
                     // reflected link.
-                    let pb = it.pdf(a, r2.up2);
+                    let pb = own(r2.up2);
                     let x = fourth(r2.p_rev, pb, -r2.up2, depth1);
                     let w = four_weights(r2.p_down, r.p_chain, r.p_fwd, r.p_rev, x)[3];
                     if w > 0.0 {
@@ -852,12 +896,7 @@ pub fn light_path(
                             * w;
                     }
                 }
-                let s = if outer {
-                    it.sample_transmission(a, rng.next2())
-                } else {
-                    it.sample(a, rng.next3())
-                };
-                let Some(s) = s else {
+                let Some(s) = walk.sample(it, a, rng) else {
                     return f;
                 };
                 beta *= s.weight;

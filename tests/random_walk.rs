@@ -597,3 +597,57 @@ fn deterministic_and_named() {
     assert_eq!(j.estimator, LayeredEstimator::RandomWalk as u32);
     assert!(layered::api::sample(&j, &point(), dir(10.0, 0.0), 3).is_ok());
 }
+
+/// Media with a peaked phase function, where the unidirectional estimator also connects its
+/// light vertices to a medium vertex sampled from the exit side (`Camera`): an exposed SGGX
+/// fibre medium (velvet) over a dark base, and a forward-scattering medium under a rough coat.
+#[test]
+fn agrees_on_peaked_phase_functions() {
+    let u = LayeredEstimator::Unidirectional;
+    let velvet = material(&[
+        LayeredLayer::sggx_medium(
+            1.0,
+            [4.0; 3],
+            [0.9, 0.55, 0.65],
+            [1.0, 1.0, 0.09, 0.0, 0.0, 0.0],
+        ),
+        LayeredLayer::diffuse([0.45, 0.04, 0.08]),
+    ]);
+    agree(
+        "velvet, normal",
+        &velvet,
+        u,
+        dir(0.0, 0.0),
+        dir(5.0, 90.0),
+        4.5,
+    );
+    agree(
+        "velvet, oblique",
+        &velvet,
+        u,
+        dir(60.0, 0.0),
+        dir(40.0, 180.0),
+        4.5,
+    );
+    let forward = material(&[
+        LayeredLayer::dielectric(1.5, 0.2),
+        LayeredLayer::medium(0.5, [1.0; 3], [0.8, 0.6, 0.95], 0.8),
+        LayeredLayer::diffuse([0.8, 0.5, 0.3]),
+    ]);
+    agree(
+        "forward medium",
+        &forward,
+        u,
+        dir(20.0, 0.0),
+        dir(35.0, 160.0),
+        4.5,
+    );
+    agree(
+        "forward medium, grazing",
+        &forward,
+        u,
+        dir(80.0, 0.0),
+        dir(10.0, 30.0),
+        4.5,
+    );
+}

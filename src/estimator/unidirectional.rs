@@ -608,6 +608,139 @@ fn connect_firsts(
     f
 }
 
+/// A medium vertex sampled from the exit side (the camera vertex of GHZ18's connections):
+/// in the gap `gap` nearest the exit that holds a medium (one grey scattering slab), a
+/// collision `z` drawn along the chain link backwards and, there, the direction `d` light
+/// arrives along drawn from the phase function backwards. A light vertex of that gap that
+/// can reach `z` along `d` connects to it; the connection and the walk's own collision (with
+/// next-event estimation to the chain) are two strategies for the same path, weighed by the
+/// power heuristic over `p_c` = density of (z, d) from the exit side and the walk's density.
+/// Where the phase function is peaked, the walk's next-event estimate at its last medium
+/// vertex varies with the direction it arrived along, which the camera samples instead.
+///
+/// Used where it pays (measured on the bench against the walk alone, efficiency per
+/// channel): Henyey-Greenstein `|g| >= PEAKED_PHASE` (coated diffuse over a g 0.7 medium
+/// 1.1-1.7x, dense forward g 0.9 medium over a near-specular metal 1.3-2x in most channels,
+/// 0.8x in its absorbed channel at normal) and an exposed SGGX medium (velvet 2.5-4x in its
+/// low-albedo channels, 0.85x at grazing); an isotropic or g <= 0.5 medium and SGGX under a
+/// rough coat (brushed lacquer) lose 10-35% to its cost.
+#[derive(Clone, Copy)]
+struct Camera {
+    gap: usize,
+    z: f32,
+    d: Vec3,
+    /// Value from the collision to the exit over `p_c`, without the light side's factors.
+    v: Rgb,
+    p_c: f32,
+    /// Extinction along `d` and along the link, the link direction, the exit boundary depth.
+    sigma_d: f32,
+    sigma_u: f32,
+    u: Vec3,
+    boundary: f32,
+}
+
+impl Camera {
+    fn new(stack: &Stack, chain: &mut Chain, exit: Exit, rng: &mut Sampler) -> Option<Camera> {
+        let k = if stack.gaps[exit.gap(0)].count > 0 {
+            0
+        } else {
+            1
+        };
+        if k > stack.n() {
+            return None;
+        }
+        let gap = exit.gap(k);
+        let slabs = stack.slabs_of(gap);
+        if slabs.len() != 1 || !slabs[0].scatters {
+            return None;
+        }
+        let slab = &slabs[0];
+        let st = slab.sigma_t;
+        if st.x != st.y || st.x != st.z {
+            return None;
+        }
+        let l = chain.get(stack, exit, k)?;
+        let u = l.u;
+        let sigma_u = slab.sigma_t_along(u).x;
+        // A function of the stack and the chain link, so the choice keeps both unbiased.
+        let peaked = match slab.phase {
+            crate::medium::Phase::Hg(g) => g.abs() >= PEAKED_PHASE,
+            crate::medium::Phase::Sggx(_) => k == 0,
+        };
+        if !(sigma_u > 0.0) || !peaked {
+            return None;
+        }
+        let boundary = if exit.top { 0.0 } else { slab.thickness };
+        // The walk's weights depend on the path only, so they apply whether or not this
+        // call's camera vertex exists (`v = 0` when its flight leaves the slab).
+        let mut cam = Camera {
+            gap,
+            z: 0.0,
+            d: Vec3::Z,
+            v: Rgb::ZERO,
+            p_c: 0.0,
+            sigma_d: 0.0,
+            sigma_u,
+            u,
+            boundary,
+        };
+        // Depth from the exit boundary by free flight along -u.
+        let t = -(1.0 - rng.uniform()).ln() / sigma_u;
+        let dz = t * u.z.abs();
+        if !(dz < slab.thickness) {
+            return Some(cam);
+        }
+        let z = if exit.top { dz } else { slab.thickness - dz };
+        let tr = (-sigma_u * dz / u.z.abs()).exp();
+        let q = sigma_u * tr / u.z.abs();
+        let dp = slab.sample_phase(-u, rng.next2());
+        let pd = slab.phase(u, dp);
+        let d = -dp;
+        if !(pd > 0.0) || d.z == 0.0 {
+            return Some(cam);
+        }
+        let sigma_d = slab.sigma_t_along(d).x;
+        let p_c = q * pd;
+        let v = l.a * slab.albedo * (sigma_d / d.z.abs() * slab.phase(-d, u) * tr / p_c);
+        cam.z = z;
+        cam.d = d;
+        cam.v = v;
+        cam.p_c = p_c;
+        cam.sigma_d = sigma_d;
+        Some(cam)
+    }
+
+    /// The connection of a light vertex at depth `zx` of the camera's gap, whose projected
+    /// value towards `d` is `fx` and whose sampler draws `d` with density `px`.
+    #[inline]
+    fn connect(&self, zx: f32, fx: Rgb, px: f32) -> Rgb {
+        let dz = self.z - zx;
+        if self.v == Rgb::ZERO || (dz > 0.0) != (self.d.z < 0.0) || dz == 0.0 || fx == Rgb::ZERO {
+            return Rgb::ZERO;
+        }
+        let c = self.d.z.abs();
+        let t = (-self.sigma_d * dz.abs() / c).exp();
+        let p_a = px * self.sigma_d * t / c;
+        fx * self.v * (t * power(self.p_c, p_a))
+    }
+
+    /// The weight of the walk's own collision at depth `z` of the camera's gap, arrived at along
+    /// `dir` from a vertex at depth `zx` that sampled `dir` with density `px`.
+    #[inline]
+    fn walk_weight(&self, slab: &crate::medium::Slab, z: f32, dir: Vec3, zx: f32, px: f32) -> f32 {
+        let c = dir.z.abs();
+        let sd = slab.sigma_t_along(dir).x;
+        let p_a = px * sd * (-sd * (z - zx).abs() / c).exp() / c;
+        let cu = self.u.z.abs();
+        let dzb = (z - self.boundary).abs();
+        let q = self.sigma_u * (-self.sigma_u * dzb / cu).exp() / cu;
+        power(p_a, q * slab.phase(self.u, -dir))
+    }
+}
+
+/// Henyey-Greenstein mean cosine from which the camera vertex pays (see `Camera`).
+const PEAKED_PHASE: f32 = 0.6;
+
 /// Light arriving at the interface `j` along `dir`: `(index, from above)`. None = leaves.
 #[inline]
 fn boundary_interface(stack: &Stack, gap: usize, up: bool) -> Option<(usize, bool)> {
@@ -757,6 +890,9 @@ pub fn light_path(
         None
     };
     let refl2 = refl.and_then(|r| Reflected2::new(stack, &r, depth1, rng));
+    let cam = Camera::new(stack, &mut chain, exit, rng);
+    // The last vertex that sent light into the camera's gap: its depth and its density.
+    let mut cam_prev: Option<(f32, f32)> = None;
     if let Some(r) = refl {
         // The entry's refraction connected to the reflected link.
         let top = &stack.interfaces[0];
@@ -768,6 +904,9 @@ pub fn light_path(
     let mut dir = -wi;
     let mut pos = entry(stack, wi);
     let mut prev = Prev::Entry;
+    if cam.is_some_and(|c| c.gap == pos.gap) {
+        cam_prev = Some((pos.z, f32::INFINITY));
+    }
     let mut medium_vertices = 0u32;
     let weighted_medium_vertices = weighted_medium_vertices(stack);
     for _ in 0..PATH_CAP {
@@ -785,9 +924,14 @@ pub fn light_path(
                 let slab = &stack.slabs_of(pos.gap)[pos.slab as usize];
                 // The vertex, for the transmittances of both connections.
                 let at = stack.depth_at(pos.gap, pos.slab as usize, pos.z);
+                let in_cam = cam.filter(|c| c.gap == pos.gap);
                 if let Some(l) = chain.get(stack, exit, exit.k(pos.gap)) {
                     let t = stack.transmittance_from(&at, l.u);
-                    f += beta * slab.phase(-dir, l.u) * t * l.a;
+                    let w = match (in_cam, cam_prev) {
+                        (Some(c), Some((zx, px))) => c.walk_weight(slab, pos.z, dir, zx, px),
+                        _ => 1.0,
+                    };
+                    f += beta * slab.phase(-dir, l.u) * t * l.a * w;
                     if let Some((m, mirror)) = l.mirror {
                         let t = stack.transmittance_from(&at, m);
                         f += beta * slab.phase(-dir, m) * t * mirror * l.a;
@@ -804,7 +948,14 @@ pub fn light_path(
                     let depth = scattering_depth(stack, 1, Some((pos.slab as usize, pos.z)));
                     f += beta * p * t * r.a * r.weight(p * crossing(depth, d), 0.0);
                 }
+                if let Some(c) = in_cam {
+                    let px = slab.phase(-dir, c.d);
+                    f += beta * c.connect(pos.z, Rgb::splat(px), px);
+                }
                 let new_dir = slab.sample_phase(dir, rng.next2());
+                if in_cam.is_some() {
+                    cam_prev = Some((pos.z, slab.phase(-dir, new_dir)));
+                }
                 prev = if in_gap1 && new_dir.z < 0.0 {
                     let depth = scattering_depth(stack, 1, Some((pos.slab as usize, pos.z)));
                     Prev::DownFrom(slab.phase(-dir, new_dir) * crossing(depth, new_dir), 0.0)
@@ -896,6 +1047,17 @@ pub fn light_path(
                             * w;
                     }
                 }
+                if let Some(c) = cam {
+                    // The camera's gap bounded by this interface: above it is gap j.
+                    if c.gap == j || c.gap == j + 1 {
+                        let zx = if c.gap == j {
+                            stack.gaps[j].thickness
+                        } else {
+                            0.0
+                        };
+                        f += beta * c.connect(zx, it.eval(a, c.d), own(c.d));
+                    }
+                }
                 let Some(s) = walk.sample(it, a, rng) else {
                     return f;
                 };
@@ -918,6 +1080,7 @@ pub fn light_path(
                 dir = s.dir;
                 let gap = if dir.z > 0.0 { j } else { j + 1 };
                 pos = Pos::enter(stack, gap, dir.z < 0.0);
+                cam_prev = cam.filter(|c| c.gap == gap).map(|_| (pos.z, s.pdf));
             }
         }
         if !roulette(&mut beta, rr_below, rng) {

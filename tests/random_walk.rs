@@ -600,7 +600,8 @@ fn deterministic_and_named() {
 
 /// Media with a peaked phase function, where the unidirectional estimator also connects its
 /// light vertices to a medium vertex sampled from the exit side (`Camera`): an exposed SGGX
-/// fibre medium (velvet) over a dark base, and a forward-scattering medium under a rough coat.
+/// fibre medium (velvet) over a dark base, and a forward-scattering medium under a rough coat
+/// (in reflection, and through a slab of it between two rough dielectrics).
 #[test]
 fn agrees_on_peaked_phase_functions() {
     let u = LayeredEstimator::Unidirectional;
@@ -648,6 +649,21 @@ fn agrees_on_peaked_phase_functions() {
         u,
         dir(80.0, 0.0),
         dir(10.0, 30.0),
+        4.5,
+    );
+    // Seen in transmission with the exit below (wo the more normal direction), the camera's
+    // gap lies above the bottom interface.
+    let slab = material(&[
+        LayeredLayer::dielectric(1.5, 0.2),
+        LayeredLayer::medium(0.5, [1.0; 3], [0.9, 0.7, 0.95], 0.8),
+        LayeredLayer::dielectric(1.3, 0.3),
+    ]);
+    agree(
+        "forward medium, through",
+        &slab,
+        u,
+        dir(50.0, 0.0),
+        dir(160.0, 30.0),
         4.5,
     );
 }

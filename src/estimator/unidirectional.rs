@@ -43,12 +43,21 @@
 //! the base and leaves; `four_weights` is their balance heuristic. Over a clear gap near the
 //! base's specular peak (`off_peak` false) they only cost time and are not used.
 //!
+//! **Camera vertex** (`Camera`): in a medium with a peaked phase function, the light vertices
+//! of the gap nearest the exit also connect to a medium vertex sampled from the exit side (a
+//! collision along the chain link backwards and an arrival direction from its phase function),
+//! weighed against the walk's own collision there by the power heuristic.
+//!
 //! **MIS densities and free flight**: a strategy that samples a direction and then crosses a
 //! scattering gap by free flight reaches the next vertex only if it does not collide, while a
 //! connection carries the transmittance analytically. The densities in the weights include
 //! that crossing probability (`crossing`, grey-medium approximation); any function of the path
 //! keeps the weights a partition of unity, and this one hands dense media's paths to the
 //! strategies that cross them analytically.
+//!
+//! Where a transmission would leave the stack (a coat seen from below), eval's walk reflects
+//! with the Fresnel factor in its weight (`WalkSampler`): the light that leaves counts only
+//! through the connections, so a random choice there would only end paths.
 //!
 //! **sample** is a weighted random walk from `wi`: absorption (media, Fresnel, albedo) stays in
 //! the throughput, which is the sample weight, and a path ends by Russian roulette only once

@@ -700,8 +700,7 @@ impl Camera {
             return Some(cam);
         }
         let z = if exit.top { dz } else { slab.thickness - dz };
-        let tr = (-sigma_u * dz / u.z.abs()).exp();
-        let q = sigma_u * tr / u.z.abs();
+        let (tr, q) = grey_flight(sigma_u, dz, u.z.abs());
         let dp = slab.sample_phase(-u, rng.next2());
         let pd = slab.phase(u, dp);
         let d = -dp;
@@ -727,24 +726,26 @@ impl Camera {
         if self.v == Rgb::ZERO || (dz > 0.0) != (self.d.z < 0.0) || dz == 0.0 || fx == Rgb::ZERO {
             return Rgb::ZERO;
         }
-        let c = self.d.z.abs();
-        let t = (-self.sigma_d * dz.abs() / c).exp();
-        let p_a = px * self.sigma_d * t / c;
-        fx * self.v * (t * power(self.p_c, p_a))
+        let (t, collide) = grey_flight(self.sigma_d, dz, self.d.z.abs());
+        fx * self.v * (t * power(self.p_c, px * collide))
     }
 
     /// The weight of the walk's own collision at depth `z` of the camera's gap, arrived at along
     /// `dir` from a vertex at depth `zx` that sampled `dir` with density `px`.
     #[inline]
     fn walk_weight(&self, slab: &crate::medium::Slab, z: f32, dir: Vec3, zx: f32, px: f32) -> f32 {
-        let c = dir.z.abs();
-        let sd = slab.sigma_t_along(dir).x;
-        let p_a = px * sd * (-sd * (z - zx).abs() / c).exp() / c;
-        let cu = self.u.z.abs();
-        let dzb = (z - self.boundary).abs();
-        let q = self.sigma_u * (-self.sigma_u * dzb / cu).exp() / cu;
-        power(p_a, q * slab.phase(self.u, -dir))
+        let (_, collide) = grey_flight(slab.sigma_t_along(dir).x, z - zx, dir.z.abs());
+        let (_, q) = grey_flight(self.sigma_u, z - self.boundary, self.u.z.abs());
+        power(px * collide, q * slab.phase(self.u, -dir))
     }
+}
+
+/// A free flight over the depth `dz` (either sign) along a direction with `|cos| = c` in a grey
+/// slab of extinction `sigma`: its transmittance and its collision density per unit depth there.
+#[inline]
+fn grey_flight(sigma: f32, dz: f32, c: f32) -> (f32, f32) {
+    let t = (-sigma * dz.abs() / c).exp();
+    (t, sigma * t / c)
 }
 
 /// Henyey-Greenstein mean cosine from which the camera vertex pays (see `Camera`).
@@ -962,12 +963,19 @@ pub fn light_path(
                     f += beta * c.connect(pos.z, Rgb::splat(px), px);
                 }
                 let new_dir = slab.sample_phase(dir, rng.next2());
+                let down_in_gap1 = in_gap1 && new_dir.z < 0.0;
+                // The density of the sampled direction, for the weights that need it.
+                let p_new = if in_cam.is_some() || down_in_gap1 {
+                    slab.phase(-dir, new_dir)
+                } else {
+                    0.0
+                };
                 if in_cam.is_some() {
-                    cam_prev = Some((pos.z, slab.phase(-dir, new_dir)));
+                    cam_prev = Some((pos.z, p_new));
                 }
-                prev = if in_gap1 && new_dir.z < 0.0 {
+                prev = if down_in_gap1 {
                     let depth = scattering_depth(stack, 1, Some((pos.slab as usize, pos.z)));
-                    Prev::DownFrom(slab.phase(-dir, new_dir) * crossing(depth, new_dir), 0.0)
+                    Prev::DownFrom(p_new * crossing(depth, new_dir), 0.0)
                 } else {
                     Prev::Other
                 };

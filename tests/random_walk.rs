@@ -242,6 +242,61 @@ fn agrees_over_gaps_without_scattering() {
     );
 }
 
+/// Light entering through the exit interface over a gap without scattering onto a glossy
+/// base: the entry's refraction is drawn as often as the exit link (`split_entry`), its
+/// base connections and the walk's exit sharing the MIS weights; from above over a metal
+/// (clear and absorbing gaps) and from below a rough dielectric pair (the exit below).
+#[test]
+fn agrees_on_split_entries() {
+    let u = LayeredEstimator::Unidirectional;
+    let lacquer = material(&[
+        LayeredLayer::dielectric(1.5, 0.1),
+        LayeredLayer::medium(0.5, [0.1, 0.6, 1.5], [0.0; 3], 0.0),
+        LayeredLayer::conductor([0.2, 0.924, 1.102], [3.912, 2.452, 2.142], 0.1),
+    ]);
+    agree(
+        "lacquer, normal",
+        &lacquer,
+        u,
+        dir(0.0, 0.0),
+        dir(5.0, 90.0),
+        4.5,
+    );
+    agree(
+        "lacquer, oblique",
+        &lacquer,
+        u,
+        dir(50.0, 0.0),
+        dir(45.0, 180.0),
+        4.5,
+    );
+    let clear = material(&[
+        LayeredLayer::dielectric(1.5, 0.15),
+        LayeredLayer::conductor([0.2, 0.924, 1.102], [3.912, 2.452, 2.142], 0.2),
+    ]);
+    agree(
+        "clear lacquer",
+        &clear,
+        u,
+        dir(30.0, 0.0),
+        dir(25.0, 180.0),
+        4.5,
+    );
+    let pair = material(&[
+        LayeredLayer::dielectric(1.3, 0.3),
+        LayeredLayer::medium(0.3, [0.5, 1.0, 2.0], [0.0; 3], 0.0),
+        LayeredLayer::dielectric(1.5, 0.2),
+    ]);
+    agree(
+        "from below",
+        &pair,
+        u,
+        dir(170.0, 0.0),
+        dir(160.0, 180.0),
+        4.5,
+    );
+}
+
 /// Three rough interfaces with media in both inner gaps. Next-event estimation goes only
 /// through the top, so light from the deeper gap is found by the walk alone (noisier than the
 /// other estimators, and what this test checks).

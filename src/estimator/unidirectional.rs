@@ -243,6 +243,38 @@ fn exit_samples(stack: &Stack, exit: Exit, tw: bool) -> usize {
     }
 }
 
+/// Where light enters through the exit interface (reflection) over a gap with `n1 > 1` exit
+/// samples (`exit_samples`: no scattering there), the single bounce off the interface below
+/// is the leading term and both of its ends spread through the rough exit interface: the
+/// entry's refraction is drawn `n1` times too, and the base connects each refraction to each
+/// exit sample (`n1 * n1` pairs, each one of that many samples of the connection in its MIS
+/// weight); the walk goes on from one refraction. Returns the base interface and the gap.
+/// Measured on the bench (efficiency against `n1` samples of the exit link alone): lacquered
+/// metal over clear and absorbing gaps, the teapot and pbrt's coated conductor 1.2-1.9x at
+/// the normal, oblique, grazing and near-specular pairs (4 refractions: the same). Over a
+/// Lambertian base the light comes back again and again, the single bounce is a smaller part
+/// of it, and the channel that is not absorbed loses 1.2-1.3x: one refraction there; and
+/// likewise where either direction is within `SPLIT_MAX_SIN` of grazing (the bench's 85°/80°
+/// pair: 0.85x in the metal's bright channel): its refraction lies near the critical angle,
+/// and the light the base sends back along it is trapped by total internal reflection.
+fn split_entry(stack: &Stack, exit: Exit, n1: usize, wi: Vec3, wo: Vec3) -> Option<(usize, usize)> {
+    let cos = wi.z.abs().min(wo.z.abs());
+    if n1 < 2 || 1.0 - cos * cos > SPLIT_MAX_SIN * SPLIT_MAX_SIN {
+        return None;
+    }
+    let (base, gap) = if exit.top {
+        (1, 1)
+    } else {
+        (stack.n() - 2, stack.n() - 1)
+    };
+    let it = &stack.interfaces[base];
+    let lambertian = matches!(it.kind, crate::interface::Kind::Diffuse { .. });
+    (!it.smooth && !lambertian).then_some((base, gap))
+}
+
+/// Sine of the polar angle (of either direction) above which an entry is not split (72°).
+const SPLIT_MAX_SIN: f32 = 0.95;
+
 /// The chain of directions from the exit, extended lazily as the walk goes deeper.
 struct Chain {
     links: ArrayVec<Link, { MAX + 1 }>,
@@ -250,7 +282,8 @@ struct Chain {
     /// Number of independent samples of link 1 (`exit_samples`); the deeper links continue
     /// from the first.
     n1: usize,
-    /// All samples of link 1 once drawn (`firsts`); broken ones have `a = 0`.
+    /// All samples of link 1 once drawn (`firsts`), with `a` times the gap's transmittance
+    /// along `u` (what every connection to them takes); broken ones have `a = 0`.
     firsts: ArrayVec<Link, EXIT_SAMPLES>,
 }
 
@@ -298,7 +331,8 @@ impl Chain {
     }
 
     /// All `n1` samples of link 1, the first being `get(.., 1)`'s (which may be broken
-    /// while the others are not, so callers skip links with `a = 0` and divide by `n1`).
+    /// while the others are not, so callers skip links with `a = 0` and divide by `n1`),
+    /// their `a` times the transmittance of the gap under the exit interface along `u`.
     fn firsts(&mut self, stack: &Stack, exit: Exit) -> &[Link] {
         if self.firsts.is_empty() {
             self.get(stack, exit, 1);
@@ -307,6 +341,9 @@ impl Chain {
             for _ in 1..self.n1 {
                 let l = self.step(stack, exit, 1, l0);
                 self.firsts.push(l);
+            }
+            for l in self.firsts.iter_mut() {
+                l.a *= stack.gap_transmittance(exit.gap(1), l.u);
             }
         }
         &self.firsts
@@ -601,9 +638,11 @@ fn connect_firsts(
     exit: Exit,
     a: Vec3,
     own: impl Fn(Vec3) -> f32,
+    shared: f32,
 ) -> Rgb {
-    let n = chain.n1 as f32;
-    let gap = exit.gap(1);
+    // Each sample pair of a split entry (`split_entry`) is one of `shared * n1` samples of
+    // the chain connection.
+    let n = chain.n1 as f32 * shared;
     let mut f = Rgb::ZERO;
     for l in chain.firsts(stack, exit) {
         if l.a == Rgb::ZERO {
@@ -611,7 +650,7 @@ fn connect_firsts(
         }
         let w = power(n * l.pdf, own(l.u));
         if w > 0.0 {
-            f += it.eval(a, l.u) * stack.gap_transmittance(gap, l.u) * l.a * (w / n);
+            f += it.eval(a, l.u) * l.a * (w / n);
         }
     }
     f
@@ -919,6 +958,11 @@ pub fn light_path(
     }
     let mut medium_vertices = 0u32;
     let weighted_medium_vertices = weighted_medium_vertices(stack);
+    let split = split_entry(stack, exit, chain.n1, wi, wo);
+    // Entry refractions that share the next chain connection (`split_entry`), and the
+    // multiplicity that connection gives the walk's exit that competes with it.
+    let mut shared = 1.0f32;
+    let mut shared_exit = 1.0f32;
     for _ in 0..PATH_CAP {
         // Weighted walk after an interface and the first medium vertices; analog roulette
         // after later medium vertices (dense media: many vertices that cost more time than
@@ -994,8 +1038,13 @@ pub fn light_path(
                 // The density of this vertex's own sampler (below) producing `u`.
                 let own = |u: Vec3| walk.pdf(it, a, u);
                 let entering = !from_exit_side && prev == Prev::Entry;
+                // The walk's own exit right after the split entry's base vertex competes
+                // with all of that vertex's sample pairs.
+                let competing = std::mem::replace(&mut shared_exit, 1.0);
+                let shares = std::mem::replace(&mut shared, 1.0);
                 if !it.smooth && exit.k(eg) == 1 && chain.n1 > 1 && (from_exit_side || entering) {
-                    f += beta * connect_firsts(stack, it, &mut chain, exit, a, own);
+                    f += beta * connect_firsts(stack, it, &mut chain, exit, a, own, shares);
+                    shared_exit = shares;
                 } else if !it.smooth {
                     if let Some(l) = chain.get(stack, exit, exit.k(eg)) {
                         let w = if from_exit_side {
@@ -1025,7 +1074,7 @@ pub fn light_path(
                                     let depth = scattering_depth(stack, pos.gap, None);
                                     // Through the exit interface the chain has n1 samples.
                                     let n = if exit.k(eg) == 0 {
-                                        chain.n1 as f32
+                                        chain.n1 as f32 * competing
                                     } else {
                                         1.0
                                     };
@@ -1074,6 +1123,27 @@ pub fn light_path(
                         };
                         f += beta * c.connect(zx, it.eval(a, c.d), own(c.d));
                     }
+                }
+                let entry_split = split
+                    .filter(|_| prev == Prev::Entry && from_exit_side && j == exit.interface_of(1));
+                if let Some((jb, gb)) = entry_split {
+                    // The other entry refractions cross the gap at once and connect at the
+                    // base; the walk goes on from this call's sample below.
+                    let base = &stack.interfaces[jb];
+                    let sampler = WalkSampler::at(stack, jb, exit.top);
+                    for _ in 1..chain.n1 {
+                        let crosses =
+                            |e: &crate::interface::Scatter| (e.dir.z > 0.0) != (a.z > 0.0);
+                        let Some(e) = walk.sample(it, a, rng).filter(crosses) else {
+                            continue;
+                        };
+                        let b = -e.dir;
+                        let own = |u: Vec3| sampler.pdf(base, b, u);
+                        let n = chain.n1 as f32;
+                        let v = connect_firsts(stack, base, &mut chain, exit, b, own, n);
+                        f += beta * e.weight * stack.gap_transmittance(gb, e.dir) * v;
+                    }
+                    shared = chain.n1 as f32;
                 }
                 let Some(s) = walk.sample(it, a, rng) else {
                     return f;

@@ -297,6 +297,30 @@ fn agrees_on_split_entries() {
     );
 }
 
+/// Light entering over a scattering gap onto a glossy base near its peak: the base's
+/// connection of the light that crossed without a collision is made at the entry with the
+/// gap's transmittance (`uncollided_entry`) and the walk skips it; over a metal through two
+/// coloured media (car paint) and over a rough dielectric with a stack below.
+#[test]
+fn agrees_on_uncollided_entries() {
+    let u = LayeredEstimator::Unidirectional;
+    let paint = material(&[
+        LayeredLayer::dielectric(1.5, 0.05),
+        LayeredLayer::medium(0.4, [3.0; 3], [0.15, 0.35, 0.9], 0.4),
+        LayeredLayer::medium(0.4, [2.5, 1.5, 0.6], [0.2, 0.3, 0.6], 0.2),
+        LayeredLayer::conductor([1.66, 0.88, 0.52], [9.22, 6.27, 4.84], 0.15),
+    ]);
+    agree("paint, normal", &paint, u, dir(0.0, 0.0), dir(10.0, 90.0), 4.5);
+    agree("paint, oblique", &paint, u, dir(60.0, 0.0), dir(40.0, 180.0), 4.5);
+    let coat = material(&[
+        LayeredLayer::dielectric(1.5, 0.1),
+        LayeredLayer::medium(0.5, [1.0, 2.0, 4.0], [0.8, 0.5, 0.2], 0.0),
+        LayeredLayer::dielectric(1.3, 0.2),
+        LayeredLayer::diffuse([0.6; 3]),
+    ]);
+    agree("over a dielectric", &coat, u, dir(30.0, 0.0), dir(25.0, 180.0), 4.5);
+}
+
 /// Three rough interfaces with media in both inner gaps. Next-event estimation goes only
 /// through the top, so light from the deeper gap is found by the walk alone (noisier than the
 /// other estimators, and what this test checks).

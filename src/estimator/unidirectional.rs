@@ -262,15 +262,58 @@ fn split_entry(stack: &Stack, exit: Exit, n1: usize, wi: Vec3, wo: Vec3) -> Opti
     if n1 < 2 || 1.0 - cos * cos > SPLIT_MAX_SIN * SPLIT_MAX_SIN {
         return None;
     }
-    let (base, gap) = if exit.top {
-        (1, 1)
-    } else {
-        (stack.n() - 2, stack.n() - 1)
-    };
+    let (base, gap) = base_under_exit(stack, exit)?;
     let it = &stack.interfaces[base];
     let lambertian = matches!(it.kind, crate::interface::Kind::Diffuse { .. });
     (!it.smooth && !lambertian).then_some((base, gap))
 }
+
+/// The interface on the far side of the gap under the exit interface, and that gap.
+fn base_under_exit(stack: &Stack, exit: Exit) -> Option<(usize, usize)> {
+    if stack.n() < 2 {
+        None
+    } else if exit.top {
+        Some((1, 1))
+    } else {
+        Some((stack.n() - 2, stack.n() - 1))
+    }
+}
+
+/// Where light enters through the exit interface over a gap that scatters, onto a glossy
+/// base near its specular peak (`uncollided_entry`), the base's connection of light that
+/// crossed the gap without a collision is made at the entry with the gap's transmittance as
+/// its weight, and the walk, which crosses without a collision only with that probability,
+/// skips it. In absorbing media the single bounce off the base was a rare event of the free
+/// flight with a large value. Measured on the bench against the walk alone (efficiency per
+/// channel): coated metal over scattering media at the normal, oblique, grazing and
+/// near-specular pairs 1.5-200x in the absorbed channels, 1.1-6x in the others (car paint
+/// oblique 0.81x -> 22-37x the random walk in R and G). Off the base's peak (`off_peak`) the
+/// connection is small and 5-15% slower; over a Lambertian base the light that collides in
+/// the gap brings back about as much as the base would have, so the walk's either-or has a
+/// negative covariance with the rest of the path, and the absorbed channels of the coffee
+/// machine and the table lose 10-25% (the mug and GHZ18's diffuse stack would gain 1.1-2.5x).
+/// Light entering from below is left to the walk.
+fn uncollided_entry(
+    stack: &Stack,
+    exit: Exit,
+    n1: usize,
+    tw: bool,
+    wi: Vec3,
+    wo: Vec3,
+) -> Option<(usize, usize)> {
+    if n1 > 1 || tw || !exit.top {
+        return None;
+    }
+    let (base, gap) = base_under_exit(stack, exit)?;
+    let scatters = stack.slabs_of(gap).iter().any(|s| s.scatters);
+    let it = &stack.interfaces[base];
+    let lambertian = matches!(it.kind, crate::interface::Kind::Diffuse { .. });
+    (scatters && !it.smooth && !lambertian && !off_peak(stack, wi, wo)).then_some((base, gap))
+}
+
+/// Transmittance of the gap (largest channel) below which the entry's uncollided connection
+/// is left to the walk.
+const UNCOLLIDED_MIN: f32 = 1e-3;
 
 /// Sine of the polar angle (of either direction) above which an entry is not split (72°).
 const SPLIT_MAX_SIN: f32 = 0.95;
@@ -963,6 +1006,10 @@ pub fn light_path(
     // multiplicity that connection gives the walk's exit that competes with it.
     let mut shared = 1.0f32;
     let mut shared_exit = 1.0f32;
+    let uncollided = uncollided_entry(stack, exit, chain.n1, tw, wi, wo);
+    // Whether the walk's next interface vertex is the base reached without a collision from
+    // an entry whose uncollided connection was made there.
+    let mut made_uncollided = false;
     for _ in 0..PATH_CAP {
         // Weighted walk after an interface and the first medium vertices; analog roulette
         // after later medium vertices (dense media: many vertices that cost more time than
@@ -970,6 +1017,7 @@ pub fn light_path(
         let mut rr_below = ROULETTE_BELOW;
         match pos.fly(stack, dir, &mut beta, rng) {
             Event::Scatter => {
+                made_uncollided = false;
                 medium_vertices += 1;
                 if medium_vertices > weighted_medium_vertices {
                     rr_below = 1.0;
@@ -1042,10 +1090,11 @@ pub fn light_path(
                 // with all of that vertex's sample pairs.
                 let competing = std::mem::replace(&mut shared_exit, 1.0);
                 let shares = std::mem::replace(&mut shared, 1.0);
+                let made = std::mem::replace(&mut made_uncollided, false);
                 if !it.smooth && exit.k(eg) == 1 && chain.n1 > 1 && (from_exit_side || entering) {
                     f += beta * connect_firsts(stack, it, &mut chain, exit, a, own, shares);
                     shared_exit = shares;
-                } else if !it.smooth {
+                } else if !it.smooth && !made {
                     if let Some(l) = chain.get(stack, exit, exit.k(eg)) {
                         let w = if from_exit_side {
                             // A chain link refracted by a smooth interface has no competitor.
@@ -1148,6 +1197,27 @@ pub fn light_path(
                 let Some(s) = walk.sample(it, a, rng) else {
                     return f;
                 };
+                let entry_uncollided = uncollided
+                    .filter(|_| prev == Prev::Entry && from_exit_side && j == exit.interface_of(1));
+                if let Some((jb, gb)) = entry_uncollided {
+                    let t = stack.gap_transmittance(gb, s.dir);
+                    if (s.dir.z > 0.0) != (a.z > 0.0) && t.max_element() >= UNCOLLIDED_MIN {
+                        if let Some(l) = chain.get(stack, exit, 1) {
+                            let base = &stack.interfaces[jb];
+                            let b = -s.dir;
+                            let w = if l.pdf == f32::INFINITY {
+                                1.0
+                            } else {
+                                let own = WalkSampler::at(stack, jb, exit.top).pdf(base, b, l.u);
+                                let depth = scattering_depth(stack, gb, None);
+                                power(l.pdf, own * crossing(depth, l.u))
+                            };
+                            let to_exit = stack.gap_transmittance(gb, l.u) * l.a;
+                            f += beta * s.weight * t * base.eval(b, l.u) * to_exit * w;
+                        }
+                        made_uncollided = true;
+                    }
+                }
                 beta *= s.weight;
                 let reflected = (s.dir.z > 0.0) == (a.z > 0.0);
                 prev = match (tw, j, prev) {

@@ -300,7 +300,8 @@ fn agrees_on_split_entries() {
 /// Light entering over a scattering gap onto a glossy base near its peak: the base's
 /// connection of the light that crossed without a collision is made at the entry with the
 /// gap's transmittance (`uncollided_entry`) and the walk skips it; over a metal through two
-/// coloured media (car paint) and over a rough dielectric with a stack below.
+/// coloured media (car paint), over a rough dielectric with a stack below, and over a
+/// Lambertian base in one channel of three.
 #[test]
 fn agrees_on_uncollided_entries() {
     let u = LayeredEstimator::Unidirectional;
@@ -310,15 +311,50 @@ fn agrees_on_uncollided_entries() {
         LayeredLayer::medium(0.4, [2.5, 1.5, 0.6], [0.2, 0.3, 0.6], 0.2),
         LayeredLayer::conductor([1.66, 0.88, 0.52], [9.22, 6.27, 4.84], 0.15),
     ]);
-    agree("paint, normal", &paint, u, dir(0.0, 0.0), dir(10.0, 90.0), 4.5);
-    agree("paint, oblique", &paint, u, dir(60.0, 0.0), dir(40.0, 180.0), 4.5);
+    agree(
+        "paint, normal",
+        &paint,
+        u,
+        dir(0.0, 0.0),
+        dir(10.0, 90.0),
+        4.5,
+    );
+    agree(
+        "paint, oblique",
+        &paint,
+        u,
+        dir(60.0, 0.0),
+        dir(40.0, 180.0),
+        4.5,
+    );
     let coat = material(&[
         LayeredLayer::dielectric(1.5, 0.1),
         LayeredLayer::medium(0.5, [1.0, 2.0, 4.0], [0.8, 0.5, 0.2], 0.0),
         LayeredLayer::dielectric(1.3, 0.2),
         LayeredLayer::diffuse([0.6; 3]),
     ]);
-    agree("over a dielectric", &coat, u, dir(30.0, 0.0), dir(25.0, 180.0), 4.5);
+    agree(
+        "over a dielectric",
+        &coat,
+        u,
+        dir(30.0, 0.0),
+        dir(25.0, 180.0),
+        4.5,
+    );
+    // Over a Lambertian base per channel: made at the entry in R only (GHZ18's diffuse stack).
+    let diffuse = material(&[
+        LayeredLayer::dielectric(1.5, 0.1),
+        LayeredLayer::medium(1.0, [1.0; 3], [0.5, 0.95, 0.95], 0.0),
+        LayeredLayer::diffuse([0.8; 3]),
+    ]);
+    agree(
+        "over a Lambertian base",
+        &diffuse,
+        u,
+        dir(60.0, 0.0),
+        dir(40.0, 180.0),
+        4.5,
+    );
 }
 
 /// Three rough interfaces with media in both inner gaps. Next-event estimation goes only

@@ -279,20 +279,23 @@ fn base_under_exit(stack: &Stack, exit: Exit) -> Option<(usize, usize)> {
     }
 }
 
-/// Where light enters through the exit interface over a gap that scatters, onto a glossy
-/// base near its specular peak (`uncollided_entry`), the base's connection of light that
-/// crossed the gap without a collision is made at the entry with the gap's transmittance as
-/// its weight, and the walk, which crosses without a collision only with that probability,
-/// skips it. In absorbing media the single bounce off the base was a rare event of the free
-/// flight with a large value. Measured on the bench against the walk alone (efficiency per
-/// channel): coated metal over scattering media at the normal, oblique, grazing and
-/// near-specular pairs 1.5-200x in the absorbed channels, 1.1-6x in the others (car paint
-/// oblique 0.81x -> 22-37x the random walk in R and G). Off the base's peak (`off_peak`) the
-/// connection is small and 5-15% slower; over a Lambertian base the light that collides in
-/// the gap brings back about as much as the base would have, so the walk's either-or has a
-/// negative covariance with the rest of the path, and the absorbed channels of the coffee
-/// machine and the table lose 10-25% (the mug and GHZ18's diffuse stack would gain 1.1-2.5x).
-/// Light entering from below is left to the walk.
+/// Where light enters through the exit interface over a gap that scatters (`uncollided_entry`),
+/// the base's connection of light that crossed the gap without a collision is made at the
+/// entry with the gap's transmittance as its weight, and the walk, which crosses without a
+/// collision only with that probability, skips it (per channel: the two split each channel's
+/// share between them). In absorbing media the single bounce off the base was a rare event of
+/// the free flight with a large value. Measured on the bench against the walk alone
+/// (efficiency per channel): coated metal over scattering media at the normal, oblique,
+/// grazing and near-specular pairs 1.5-200x in the absorbed channels, 1.1-6x in most others
+/// (car paint oblique 0.81x -> 22-37x the random walk in R and G). Off a glossy base's peak
+/// (`off_peak`) the connection is small and 5-15% slower: none there. Over a Lambertian base
+/// the light that collides in the gap can bring back about as much as the base would have,
+/// and the walk's either-or then has a negative covariance with the rest of the path that
+/// the entry's connection gives up (all channels: the coffee machine's B 0.75-0.95x, GHZ18's
+/// diffuse stack in G/B 0.85-0.97x, the table's G/B 0.6x), so there only the channels
+/// `LAMBERTIAN_MAX_T` and `LAMBERTIAN_RETURN` pick (the mug 1.06-1.44x in every channel,
+/// GHZ18's diffuse stack 1.0-3.0x and the coffee machine 1.1-1.4x in R, the others within the
+/// noise). Light entering from below is left to the walk.
 fn uncollided_entry(
     stack: &Stack,
     exit: Exit,
@@ -300,16 +303,54 @@ fn uncollided_entry(
     tw: bool,
     wi: Vec3,
     wo: Vec3,
-) -> Option<(usize, usize)> {
+) -> Option<(usize, usize, Rgb)> {
     if n1 > 1 || tw || !exit.top {
         return None;
     }
     let (base, gap) = base_under_exit(stack, exit)?;
-    let scatters = stack.slabs_of(gap).iter().any(|s| s.scatters);
+    let slabs = stack.slabs_of(gap);
     let it = &stack.interfaces[base];
-    let lambertian = matches!(it.kind, crate::interface::Kind::Diffuse { .. });
-    (scatters && !it.smooth && !lambertian && !off_peak(stack, wi, wo)).then_some((base, gap))
+    if !slabs.iter().any(|s| s.scatters) || it.smooth {
+        return None;
+    }
+    let share = match it.kind {
+        crate::interface::Kind::Diffuse { albedo } => {
+            // Per channel, from the layers at normal incidence: the base's direct return
+            // against the gap's first backscatter, and a gap the walk often fails to cross.
+            let t = stack.gap_transmittance(gap, Vec3::Z);
+            let tau = slabs
+                .iter()
+                .fold(Rgb::ZERO, |a, s| a + s.sigma_t * s.thickness);
+            let scattered = slabs.iter().fold(Rgb::ZERO, |a, s| {
+                a + s.sigma_t * s.thickness * if s.scatters { s.albedo } else { Rgb::ZERO }
+            });
+            let mut share = Rgb::ZERO;
+            for c in 0..3 {
+                let a = if tau[c] > 0.0 {
+                    scattered[c] / tau[c]
+                } else {
+                    0.0
+                };
+                let back = 0.5 * a * (1.0 - t[c]);
+                if t[c] < LAMBERTIAN_MAX_T && albedo[c] * t[c] > LAMBERTIAN_RETURN * back {
+                    share[c] = 1.0;
+                }
+            }
+            share
+        }
+        _ if off_peak(stack, wi, wo) => Rgb::ZERO,
+        _ => Rgb::ONE,
+    };
+    (share != Rgb::ZERO).then_some((base, gap, share))
 }
+
+/// Over a Lambertian base, the channels where the entry makes the uncollided connection: the
+/// gap's transmittance at normal incidence is below `LAMBERTIAN_MAX_T` (else the walk almost
+/// always crosses and the connection only costs time) and the base's direct return (albedo
+/// times transmittance) exceeds `LAMBERTIAN_RETURN` times the gap's first backscatter (half
+/// its albedo times what it stops); elsewhere the walk's either-or is nearly antithetic.
+const LAMBERTIAN_MAX_T: f32 = 0.6;
+const LAMBERTIAN_RETURN: f32 = 1.5;
 
 /// Transmittance of the gap (largest channel) below which the entry's uncollided connection
 /// is left to the walk.
@@ -1009,7 +1050,7 @@ pub fn light_path(
     let uncollided = uncollided_entry(stack, exit, chain.n1, tw, wi, wo);
     // Whether the walk's next interface vertex is the base reached without a collision from
     // an entry whose uncollided connection was made there.
-    let mut made_uncollided = false;
+    let mut made_uncollided = Rgb::ZERO;
     for _ in 0..PATH_CAP {
         // Weighted walk after an interface and the first medium vertices; analog roulette
         // after later medium vertices (dense media: many vertices that cost more time than
@@ -1017,7 +1058,7 @@ pub fn light_path(
         let mut rr_below = ROULETTE_BELOW;
         match pos.fly(stack, dir, &mut beta, rng) {
             Event::Scatter => {
-                made_uncollided = false;
+                made_uncollided = Rgb::ZERO;
                 medium_vertices += 1;
                 if medium_vertices > weighted_medium_vertices {
                     rr_below = 1.0;
@@ -1090,11 +1131,11 @@ pub fn light_path(
                 // with all of that vertex's sample pairs.
                 let competing = std::mem::replace(&mut shared_exit, 1.0);
                 let shares = std::mem::replace(&mut shared, 1.0);
-                let made = std::mem::replace(&mut made_uncollided, false);
+                let made = std::mem::replace(&mut made_uncollided, Rgb::ZERO);
                 if !it.smooth && exit.k(eg) == 1 && chain.n1 > 1 && (from_exit_side || entering) {
                     f += beta * connect_firsts(stack, it, &mut chain, exit, a, own, shares);
                     shared_exit = shares;
-                } else if !it.smooth && !made {
+                } else if !it.smooth && made != Rgb::ONE {
                     if let Some(l) = chain.get(stack, exit, exit.k(eg)) {
                         let w = if from_exit_side {
                             // A chain link refracted by a smooth interface has no competitor.
@@ -1133,6 +1174,7 @@ pub fn light_path(
                             }
                         };
                         if w > 0.0 {
+                            let w = (Rgb::ONE - made) * w;
                             f +=
                                 beta * it.eval(a, l.u) * stack.gap_transmittance(eg, l.u) * l.a * w;
                         }
@@ -1199,7 +1241,7 @@ pub fn light_path(
                 };
                 let entry_uncollided = uncollided
                     .filter(|_| prev == Prev::Entry && from_exit_side && j == exit.interface_of(1));
-                if let Some((jb, gb)) = entry_uncollided {
+                if let Some((jb, gb, share)) = entry_uncollided {
                     let t = stack.gap_transmittance(gb, s.dir);
                     if (s.dir.z > 0.0) != (a.z > 0.0) && t.max_element() >= UNCOLLIDED_MIN {
                         if let Some(l) = chain.get(stack, exit, 1) {
@@ -1213,9 +1255,9 @@ pub fn light_path(
                                 power(l.pdf, own * crossing(depth, l.u))
                             };
                             let to_exit = stack.gap_transmittance(gb, l.u) * l.a;
-                            f += beta * s.weight * t * base.eval(b, l.u) * to_exit * w;
+                            f += beta * s.weight * t * base.eval(b, l.u) * to_exit * share * w;
                         }
-                        made_uncollided = true;
+                        made_uncollided = share;
                     }
                 }
                 beta *= s.weight;

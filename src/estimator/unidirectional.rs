@@ -59,6 +59,12 @@
 //! with the Fresnel factor in its weight (`WalkSampler`): the light that leaves counts only
 //! through the connections, so a random choice there would only end paths.
 //!
+//! Two connections of the base under the exit interface are made at the entry rather than left
+//! to the walk: over a gap without scattering the entry's refraction is drawn as often as the
+//! exit link and every pair connects (`split_entry`); over a gap that scatters, the light that
+//! crossed it without a collision connects with the gap's transmittance as its weight, and the
+//! walk skips that connection when its free flight gets through (`uncollided_entry`).
+//!
 //! **sample** is a weighted random walk from `wi`: absorption (media, Fresnel, albedo) stays in
 //! the throughput, which is the sample weight, and a path ends by Russian roulette only once
 //! its throughput falls below `ROULETTE_BELOW`. eval's light path does the same after interface

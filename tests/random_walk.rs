@@ -341,6 +341,21 @@ fn agrees_on_uncollided_entries() {
         dir(25.0, 180.0),
         4.5,
     );
+    // The paper's Fig. 2 stack near the peak: a base no narrower than the coat, so the entry's
+    // connection rather than the three-way strategies (`base_narrower`).
+    let fig2 = material(&[
+        LayeredLayer::dielectric(1.5, 0.05),
+        LayeredLayer::medium(1.0, [1.0; 3], [0.5, 0.7, 0.95], 0.5),
+        LayeredLayer::conductor([0.2, 0.92, 1.1], [3.91, 2.45, 2.14], 0.05),
+    ]);
+    agree(
+        "paper's Fig. 2, near the base's peak",
+        &fig2,
+        u,
+        dir(30.0, 0.0),
+        dir(38.0, 180.0),
+        4.5,
+    );
     // Over a Lambertian base per channel: made at the entry in R only (GHZ18's diffuse stack).
     let diffuse = material(&[
         LayeredLayer::dielectric(1.5, 0.1),

@@ -553,6 +553,19 @@ fn scattering_gap_pays(stack: &Stack) -> bool {
     reduced < THREE_WAY_REDUCED_DEPTH
 }
 
+/// Near the base's specular peak over a scattering gap, the three-way strategies pay only when
+/// the base's lobe is narrower than the top's (the chain's directions through the top then
+/// spread wider than the lobe they are evaluated on): measured on the bench against the
+/// uncollided entry at the normal, oblique, grazing and near-specular pairs, the dense
+/// forward medium over an α 0.01 metal under an α 0.05 coat keeps them (without: 0.44-0.77x in
+/// its absorbed channels) and weak near-specular (α 0.007 under α 0.1) too (0.25-0.5x), while
+/// the paper's Fig. 2 stack (α 0.05 under α 0.05) runs 2-14x better without them (0.79x in B
+/// at the oblique pair).
+fn base_narrower(stack: &Stack) -> bool {
+    let width = |it: &Interface| (it.ggx.ax * it.ggx.ay).sqrt();
+    width(&stack.interfaces[1]) < width(&stack.interfaces[0])
+}
+
 /// Whether `wi -> wo` lies off the specular peak of the base under the top: the half vector of
 /// the two directions refracted (smoothly) into the gap is more than two roughness widths
 /// from the normal, or a refraction is impossible. A function of the stack and the directions
@@ -1012,7 +1025,7 @@ pub fn light_path(
     // from them (see `scattering_gap_pays`).
     let tw = tw
         && if depth1 > 0.0 {
-            scattering_gap_pays(stack)
+            scattering_gap_pays(stack) && (off_peak(stack, wi, wo) || base_narrower(stack))
         } else {
             off_peak(stack, wi, wo)
         };

@@ -727,6 +727,13 @@ fn crossing(depth: f32, dir: Vec3) -> f32 {
     }
 }
 
+/// The power-heuristic weight of an interface vertex's connection to chain link `l` against
+/// the vertex's own sampler (density `own` of `l.u`), whose direction must cross gap `g`.
+#[inline]
+fn link_weight(stack: &Stack, l: &Link, g: usize, own: f32) -> f32 {
+    power(l.pdf, own * crossing(scattering_depth(stack, g, None), l.u))
+}
+
 /// The connections of an interface vertex under the gap below the exit interface (light
 /// arriving along `a` on the exit side, or the entry's refraction into that gap; `own` is
 /// the density of the vertex's sampler) to the chain's `n1` samples of link 1: each with
@@ -1164,16 +1171,12 @@ pub fn light_path(
                                 let pf = own(l.u) * crossing(depth1, l.u);
                                 four_weights(p1, l.pdf, pf, it.pdf(l.u, a), x)[0]
                             } else {
-                                let depth = scattering_depth(stack, eg, None);
-                                power(l.pdf, own(l.u) * crossing(depth, l.u))
+                                link_weight(stack, &l, eg, own(l.u))
                             }
                         } else {
                             match prev {
                                 Prev::Entry if exit.k(eg) == 0 => 1.0,
-                                Prev::Entry => {
-                                    let depth = scattering_depth(stack, eg, None);
-                                    power(l.pdf, own(l.u) * crossing(depth, l.u))
-                                }
+                                Prev::Entry => link_weight(stack, &l, eg, own(l.u)),
                                 Prev::ExitReflection(p, _) if p == f32::INFINITY => 1.0,
                                 Prev::ExitReflection(p, Some((p1, pr, x))) if j == 0 => {
                                     let pf = p * crossing(depth1, a);
@@ -1234,9 +1237,10 @@ pub fn light_path(
                         f += beta * c.connect(zx, it.eval(a, c.d), own(c.d));
                     }
                 }
-                let entry_split = split
-                    .filter(|_| prev == Prev::Entry && from_exit_side && j == exit.interface_of(1));
-                if let Some((jb, gb)) = entry_split {
+                // Light entering through the exit interface: the split and uncollided entries.
+                let through_exit =
+                    prev == Prev::Entry && from_exit_side && j == exit.interface_of(1);
+                if let Some((jb, gb)) = split.filter(|_| through_exit) {
                     // The other entry refractions cross the gap at once and connect at the
                     // base; the walk goes on from this call's sample below.
                     let base = &stack.interfaces[jb];
@@ -1258,11 +1262,10 @@ pub fn light_path(
                 let Some(s) = walk.sample(it, a, rng) else {
                     return f;
                 };
-                let entry_uncollided = uncollided
-                    .filter(|_| prev == Prev::Entry && from_exit_side && j == exit.interface_of(1));
-                if let Some((jb, gb, share)) = entry_uncollided {
+                let reflected = (s.dir.z > 0.0) == (a.z > 0.0);
+                if let Some((jb, gb, share)) = uncollided.filter(|_| through_exit) {
                     let t = stack.gap_transmittance(gb, s.dir);
-                    if (s.dir.z > 0.0) != (a.z > 0.0) && t.max_element() >= UNCOLLIDED_MIN {
+                    if !reflected && t.max_element() >= UNCOLLIDED_MIN {
                         if let Some(l) = chain.get(stack, exit, 1) {
                             let base = &stack.interfaces[jb];
                             let b = -s.dir;
@@ -1270,8 +1273,7 @@ pub fn light_path(
                                 1.0
                             } else {
                                 let own = WalkSampler::at(stack, jb, exit.top).pdf(base, b, l.u);
-                                let depth = scattering_depth(stack, gb, None);
-                                power(l.pdf, own * crossing(depth, l.u))
+                                link_weight(stack, &l, gb, own)
                             };
                             let to_exit = stack.gap_transmittance(gb, l.u) * l.a;
                             f += beta * s.weight * t * base.eval(b, l.u) * to_exit * share * w;
@@ -1280,7 +1282,6 @@ pub fn light_path(
                     }
                 }
                 beta *= s.weight;
-                let reflected = (s.dir.z > 0.0) == (a.z > 0.0);
                 prev = match (tw, j, prev) {
                     (true, 0, Prev::Entry) => Prev::DownFrom(s.pdf * crossing(depth1, s.dir), 0.0),
                     (true, 0, _) if reflected && !above => {

@@ -72,6 +72,20 @@ for r in $(seq 0 $((rounds - 1))); do
     done
 done
 
+# Fixed sample count, one seed per round shared by the three unbiased estimators: they trace the
+# same camera paths, so the bench can split each one's MSE into the path tracer's own variance
+# and its evaluation's (docs/results.md, "Where the image's error comes from").
+if [ -n "$quick" ]; then fspp=4; else fspp=32; fi
+split=(unidirectional bidirectional random_walk)
+echo "results.sh: fixed-count renders, ${#split[@]} estimators x 2 rounds of ${fspp} spp" >&2
+for r in 0 1; do
+    for i in "${!split[@]}"; do
+        e=${split[$(( (i + r) % ${#split[@]} ))]}
+        "$pt" --estimator "$e" --spp "$fspp" --seed $((31 + 1000 * r)) --out "$img/fixed.$e.r$r" \
+            "${scene[@]}" >"$img/fixed.$e.r$r.log" 2>&1 || true
+    done
+done
+
 target/release/layered-bench $quick --out docs/results --md docs/results.md --images "$img" \
     ${bench_args[@]+"${bench_args[@]}"}
 echo "results.sh: wrote docs/results.md and docs/results/" >&2

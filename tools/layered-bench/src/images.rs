@@ -9,10 +9,19 @@ use plotters::prelude::*;
 use crate::charts::s;
 use crate::cli::Config;
 use crate::estimators::ESTIMATORS;
+use crate::image_split::{self, Split};
 use crate::tables::write;
 
-/// The rows per estimator and a note on the reference, or why the comparison failed.
-pub type ImageResult = Result<(Vec<ImageRow>, Option<String>), String>;
+/// The comparison, or why it failed.
+pub type ImageResult = Result<Images, String>;
+
+/// The rows per estimator, a note on the reference and the split of the error into the path
+/// tracer's and the estimators' parts (`None`: no fixed-count renders; `Err`: why it failed).
+pub struct Images {
+    pub rows: Vec<ImageRow>,
+    pub note: String,
+    pub split: Result<Option<Split>, String>,
+}
 /// An RGB float image.
 pub struct Pfm {
     pub w: usize,
@@ -132,7 +141,7 @@ pub(crate) struct Render {
 }
 
 /// Samples per pixel and seconds from a host log ("rendered WxH, N spp, ... in S s ...").
-fn log_figures(log: &str) -> (Option<u64>, Option<f64>) {
+pub(crate) fn log_figures(log: &str) -> (Option<u64>, Option<f64>) {
     let spp = log.split("rendered ").nth(1).and_then(|s| {
         s.split(", ")
             .nth(1)
@@ -379,5 +388,6 @@ pub fn run_images(cfg: &Config, dir: &Path) -> ImageResult {
         "reference: mean of two independent renders ({w}x{h}), whose own variance per pixel and channel \
          ({ref_var:.2e}) is estimated from their difference and subtracted in the corrected column"
     );
-    Ok((rows, Some(note)))
+    let split = image_split::run(dir, &reference, ref_var);
+    Ok(Images { rows, note, split })
 }

@@ -44,6 +44,7 @@ mod cases;
 mod charts;
 mod cli;
 mod estimators;
+mod image_split;
 mod images;
 mod inputs;
 mod measure;

@@ -232,3 +232,66 @@ fn render_rounds_average_by_sample_count() {
     assert!(read_render(&dir, "x").img.is_err());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Synthetic same-seed renders (a shared path-tracer noise plus each estimator's own,
+/// independent noise of known variance) split back into their parts.
+#[test]
+fn image_split_recovers_the_path_tracers_and_the_evaluations_variances() {
+    let dir = std::env::temp_dir().join(format!("layered-bench-split-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (w, spp) = (20_000usize, 8u64);
+    // Per-sample variances: the path tracer's 0.5, the estimators' 0.01, 0.2, 0.04; an image
+    // of `spp` samples has 1/spp of them.
+    let (v_pt, v_e) = (0.5, [0.01, 0.2, 0.04]);
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut gauss = move || {
+        // Box-Muller on a 64-bit LCG: enough for a test of second moments.
+        let mut u = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        let (a, b) = (u(), u());
+        (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+    };
+    let reference = vec![1.0f32; 3 * w];
+    for r in 0..2 {
+        let common: Vec<f64> = (0..3 * w)
+            .map(|_| gauss() * (v_pt / spp as f64).sqrt())
+            .collect();
+        for (i, e) in crate::image_split::SPLIT_ESTIMATORS.iter().enumerate() {
+            let b = format!("fixed.{e}.r{r}");
+            let mut f = std::fs::File::create(dir.join(format!("{b}.pfm"))).unwrap();
+            write!(f, "PF\n{w} 1\n-1.0\n").unwrap();
+            for c in &common {
+                let x = 1.0 + c + gauss() * (v_e[i] / spp as f64).sqrt();
+                f.write_all(&(x as f32).to_le_bytes()).unwrap();
+            }
+            let log = format!(
+                "rendered {w}x1, {spp} spp, 2 threads, in {}.000 s (1 Mpaths/s): x\n",
+                i + 1
+            );
+            std::fs::write(dir.join(format!("{b}.log")), log).unwrap();
+        }
+    }
+    let sp = crate::image_split::run(&dir, &reference, 0.0)
+        .unwrap()
+        .unwrap();
+    assert_eq!((sp.spp, sp.rounds), (spp, 2));
+    // Each D_ab is a mean of 120000 squared normals (relative σ ≈ 0.4%); v_a a combination
+    // of three: 10% holds even for the smallest part at well over 5σ.
+    for (row, want) in sp.rows.iter().zip(v_e) {
+        assert!(
+            (row.v_eval - want).abs() < 0.1 * want + 2e-3,
+            "{row:?} vs {want}"
+        );
+    }
+    assert!((sp.v_pt - v_pt).abs() < 0.02 * v_pt, "{}", sp.v_pt);
+    let u = sp.row("unidirectional").unwrap();
+    assert!((u.cost - 1.0 / spp as f64).abs() < 1e-9);
+    // Bidirectional: twice the cost and (0.5 + 0.2) / (0.5 + 0.01) the variance.
+    let p = sp.predicted_vs_ours("bidirectional").unwrap();
+    assert!((p - 2.0 * 0.7 / 0.51).abs() < 0.05, "{p}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -5,6 +5,7 @@ use std::fmt::Write as _;
 use super::{fsecs, fx, Report};
 use crate::cases::ROUNDS;
 use crate::estimators::{APPROX, BASELINES, BI, ESTIMATORS, RW, SHORT, UNI};
+use crate::image_split::{Split, SplitRow};
 use crate::stats::{rel_den, rel_var};
 use crate::table1::Table1;
 
@@ -265,7 +266,8 @@ pub fn images(r: &Report, o: &mut String) {
         Some(Err(e)) => {
             let _ = writeln!(o, "Failed: {e}\n");
         }
-        Some(Ok((rows, note))) => {
+        Some(Ok(images)) => {
+            let rows = &images.rows;
             let _ = writeln!(
                 o,
                 "`c_examples/pathtracer --estimator NAME --time T` on `scenes/demo` (every material's estimator \
@@ -274,7 +276,7 @@ pub fn images(r: &Report, o: &mut String) {
                  on all of them alike; a row is its rounds averaged by sample count, spp and seconds summed), \
                  against a long unidirectional reference; {}. MSE per pixel and channel \
                  of linear radiance; relative MSE as the host computes it (mean of (x − ref)² / (ref² + 0.01)).\n",
-                note.clone().unwrap_or_default()
+                images.note
             );
             let _ = writeln!(o, "| estimator | status | spp | seconds | MSE | MSE − ref. variance | relMSE | MSE vs ours |");
             let _ = writeln!(o, "|---|---|---|---|---|---|---|---|");
@@ -297,6 +299,7 @@ pub fn images(r: &Report, o: &mut String) {
                 );
             }
             let _ = writeln!(o, "\n![renders and error maps]({})\n", r.rel("images.png"));
+            image_split(&images.split, o);
         }
     }
 }
@@ -405,5 +408,84 @@ pub fn materials(r: &Report, o: &mut String) {
         o,
         "\nFiles: `results/cases.csv` (every number per material and direction pair), `results/curves.csv`, \
          `results/table1.csv`, `results/sweeps.csv`, `results/images.csv`."
+    );
+}
+
+/// Subsection of the image section: the path tracer's variance against the estimators' own.
+fn image_split(split: &Result<Option<Split>, String>, o: &mut String) {
+    let _ = writeln!(o, "### Where the image's error comes from\n");
+    let sp = match split {
+        Ok(None) => {
+            let _ = writeln!(o, "Not run (no fixed-count renders).\n");
+            return;
+        }
+        Err(e) => {
+            let _ = writeln!(o, "Failed: {e}\n");
+            return;
+        }
+        Ok(Some(sp)) => sp,
+    };
+    let _ = writeln!(
+        o,
+        "The host draws every library call's seed from the pixel sample's stream, and `layered_sample` and \
+         `layered_pdf` are the same for every Monte Carlo estimator, so renders at one seed and one sample count \
+         trace the same camera paths whatever the estimator: they differ only by `layered_eval`'s noise. From \
+         {} rounds of {} spp (each round one fresh seed shared by the three unbiased estimators), the pairwise \
+         mean squared differences give each estimator's part, v_a = (D_ab + D_ac − D_bc) / 2, and the rest of \
+         its MSE is the path tracer's own (light sampling, the BSDF-sampled continuation, roulette). Per sample \
+         per pixel (variance of one pixel sample per pixel and channel); an equal-time render's MSE is \
+         ∝ cost × (path tracer's + eval's variance).\n",
+        sp.rounds, sp.spp
+    );
+    let _ = writeln!(
+        o,
+        "| estimator | seconds per spp | eval's variance | total variance | eval's share | predicted equal-time MSE vs ours |"
+    );
+    let _ = writeln!(o, "|---|---|---|---|---|---|");
+    for row in &sp.rows {
+        let _ = writeln!(
+            o,
+            "| {} | {:.3} | {:.2e} | {:.2e} | {:.1}% | {} |",
+            row.estimator,
+            row.cost,
+            row.v_eval,
+            row.v_total,
+            100.0 * row.v_eval / (sp.v_pt + row.v_eval),
+            sp.predicted_vs_ours(&row.estimator)
+                .map_or("–".into(), |x| format!("{}×", fx(x)))
+        );
+    }
+    let _ = writeln!(
+        o,
+        "\nThe path tracer's own variance per sample: {:.2e}, the same for every estimator.",
+        sp.v_pt
+    );
+    let (Some(u), Some(b), Some(w)) = (
+        sp.row("unidirectional"),
+        sp.row("bidirectional"),
+        sp.row("random_walk"),
+    ) else {
+        return;
+    };
+    let v = sp.v_pt;
+    // Ours' cost per spp at which its equal-time MSE is `target` times that of `e`.
+    let need = |e: &SplitRow, target: f64, v_u: f64| target * e.cost * (v + e.v_eval) / (v + v_u);
+    let _ = writeln!(
+        o,
+        "Half the bidirectional's MSE at equal time needs ours at ≤ {:.3} s per spp (now {:.3} s); even with \
+         an exact evaluation (no eval variance) ≤ {:.3} s, {:.0}% of ours' present cost of the whole render \
+         (tracing, sampling, densities and evaluation together). The random walk's MSE at equal time needs \
+         ours at ≤ {:.3} s per spp.{}\n",
+        need(b, 0.5, u.v_eval),
+        u.cost,
+        need(b, 0.5, 0.0),
+        100.0 * need(b, 0.5, 0.0) / u.cost,
+        need(w, 1.0, u.v_eval),
+        if [u, w].iter().all(|e| e.v_eval < 0.1 * v) {
+            " Both evaluations' variances are below a tenth of the path tracer's here, so the image ranks \
+             ours and the random walk by their cost per call, not by their efficiency per call."
+        } else {
+            ""
+        }
     );
 }

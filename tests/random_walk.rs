@@ -372,6 +372,72 @@ fn agrees_on_uncollided_entries() {
     );
 }
 
+/// Light's first collision in the slab under the entry connects to the exit in expectation
+/// over its depth, given that it collides there (`first_collision`): an absorbing grey medium
+/// under a smooth coat over a metal, where that connection is most of the value; a coloured
+/// medium (the flight's channel mixture) over a Lambertian base under a rough coat; a thin
+/// slab over a thick one, where most first collisions are in the second slab and keep the
+/// sampled connection; a forward-scattering medium at an oblique pair.
+#[test]
+fn agrees_on_first_collisions() {
+    let u = LayeredEstimator::Unidirectional;
+    let metal = [1.66, 0.88, 0.52];
+    let k = [9.22, 6.27, 4.84];
+    let grey = material(&[
+        LayeredLayer::dielectric(1.5, 0.002),
+        LayeredLayer::medium(0.5, [4.0; 3], [0.3; 3], 0.0),
+        LayeredLayer::conductor(metal, k, 0.05),
+    ]);
+    agree(
+        "grey, absorbing",
+        &grey,
+        u,
+        dir(30.0, 0.0),
+        dir(50.0, 90.0),
+        4.5,
+    );
+    let coloured = material(&[
+        LayeredLayer::dielectric(1.5, 0.2),
+        LayeredLayer::medium(1.0, [0.6, 1.2, 2.4], [0.9, 0.5, 0.2], 0.0),
+        LayeredLayer::diffuse([0.7; 3]),
+    ]);
+    agree(
+        "coloured",
+        &coloured,
+        u,
+        dir(20.0, 0.0),
+        dir(45.0, 120.0),
+        4.5,
+    );
+    let two_slabs = material(&[
+        LayeredLayer::dielectric(1.5, 0.05),
+        LayeredLayer::medium(0.1, [1.0, 2.0, 3.0], [0.6, 0.4, 0.3], 0.0),
+        LayeredLayer::medium(0.5, [4.0, 3.0, 2.0], [0.5, 0.5, 0.5], 0.3),
+        LayeredLayer::conductor(metal, k, 0.1),
+    ]);
+    agree(
+        "two slabs",
+        &two_slabs,
+        u,
+        dir(0.0, 0.0),
+        dir(35.0, 45.0),
+        4.5,
+    );
+    let forward = material(&[
+        LayeredLayer::dielectric(1.5, 0.1),
+        LayeredLayer::medium(0.5, [3.0; 3], [0.4, 0.6, 0.8], 0.7),
+        LayeredLayer::conductor(metal, k, 0.2),
+    ]);
+    agree(
+        "forward",
+        &forward,
+        u,
+        dir(60.0, 0.0),
+        dir(40.0, 180.0),
+        4.5,
+    );
+}
+
 /// Three rough interfaces with media in both inner gaps. Next-event estimation goes only
 /// through the top, so light from the deeper gap is found by the walk alone (noisier than the
 /// other estimators, and what this test checks).

@@ -63,7 +63,10 @@
 //! to the walk: over a gap without scattering the entry's refraction is drawn as often as the
 //! exit link and every pair connects (`split_entry`); over a gap that scatters, the light that
 //! crossed it without a collision connects with the gap's transmittance as its weight, and the
-//! walk skips that connection when its free flight gets through (`uncollided_entry`).
+//! walk skips that connection when its free flight gets through (`uncollided_entry`). And the
+//! exit connection of the entered light's first collision in the slab under the entry is made
+//! in expectation over the collision's depth, given that it collides there
+//! (`first_collision`).
 //!
 //! **sample** is a weighted random walk from `wi`: absorption (media, Fresnel, albedo) stays in
 //! the throughput, which is the sample weight, and a path ends by Russian roulette only once
@@ -89,10 +92,13 @@ use crate::Rgb;
 const ROULETTE_BELOW: f32 = 0.25;
 
 /// Medium vertices of an eval path that keep the weighted walk's roulette over a glossy or
-/// transmitting base (measured on the bench: thin scattering layers gain up to 1.5x in their
-/// absorbed channels; 8 rather than 4 lifts the high-albedo channel of dense media at grazing,
-/// 0.4-0.6x -> 0.7-0.95x the random walk, at 10-25% of the best channels' lead).
-const WEIGHTED_MEDIUM_VERTICES: u32 = 8;
+/// transmitting base: the high-albedo channel of a dense medium needs long paths, the others
+/// pay their time. Measured on the bench (0.3.4, with `first_collision`, whose gains in the
+/// absorbed channels left room for it): 24 rather than 8 lifts the red mugs' R 0.82-0.92x ->
+/// 1.08-1.19x the random walk, the dense forward medium's B at grazing 0.82x -> 1.0x and
+/// velvet's R 0.96x -> 1.5x, at 5-15% of the other channels' lead (car paint off-specular G
+/// 1.05x -> 0.97x, GHZ18's conductor 1.1x; 4 -> 8 had been 0.4-0.6x -> 0.7-0.95x at grazing).
+const WEIGHTED_MEDIUM_VERTICES: u32 = 24;
 
 /// Medium vertices of an eval path that keep the weighted walk's roulette: all of them over a
 /// Lambertian base under a coat, whose light comes back down through the media again and
@@ -283,6 +289,60 @@ fn base_under_exit(stack: &Stack, exit: Exit) -> Option<(usize, usize)> {
     } else {
         Some((stack.n() - 2, stack.n() - 1))
     }
+}
+
+/// The exit connection of light's first collision in the slab under the entry, in
+/// expectation over the collision's depth given that the flight collides there (a
+/// conditional expectation, so the walk's either-or of colliding or passing, and its
+/// covariance with the rest of the path, stay as they were). Light has entered through the
+/// exit interface along `d` into a scattering, non-SGGX slab at the top of the gap, with
+/// throughput `beta`, and the gap's chain link `u` connects to the exit (no mirror echo, no
+/// camera in the gap: the connection's weight is 1). A collision at distance t has weight
+/// albedo σt e^{−σt t} / p(t) (`Slab::fly`) and its connection the transmittance
+/// e^{−σt t |d.z| / |u.z|} to the exit, so over the slab (length L = h / |d.z|) the
+/// connection's expectation is albedo · phase · a · (1 − e^{−σt L k}) / k per channel, with
+/// k = 1 + |d.z| / |u.z|; divided by the flight's probability of colliding in the slab
+/// (its channel mixture, proportional to `beta`). What the sampled connection varied with
+/// its depth is gone: in absorbing media, where light comes back mostly from its first
+/// collision, that was most of the variance (measured on the bench against the sampled
+/// connection: the red mugs' G/B 1.3-4x, the coffee machine's B 2-4x, car paint's R
+/// 1.2-1.75x; stacks without a collision there unchanged, the table's thin slab 0.95x).
+fn first_collision(
+    stack: &Stack,
+    exit: Exit,
+    chain: &mut Chain,
+    cam: Option<Camera>,
+    beta: Rgb,
+    d: Vec3,
+) -> Option<Rgb> {
+    let gap = 1;
+    if !exit.top || d.z >= 0.0 || cam.is_some_and(|c| c.gap == gap) || stack.gaps[gap].anisotropic {
+        return None;
+    }
+    let slab = stack.slabs_of(gap).first().filter(|s| s.scatters)?;
+    let l = chain.get(stack, exit, exit.k(gap))?;
+    if l.mirror.is_some() || l.u.z <= 0.0 {
+        return None;
+    }
+    let len = slab.thickness / d.z.abs();
+    let k = 1.0 + d.z.abs() / l.u.z;
+    let s = slab.sigma_t;
+    let connection = slab.albedo * slab.phase(-d, l.u) * l.a / k
+        * (Rgb::ONE - crate::medium::attenuation(s * (len * k)));
+    // The flight's channel mixture (`Slab::fly`): grey extinction needs none.
+    let collides = Rgb::ONE - crate::medium::attenuation(s * len);
+    let p = if s.x == s.y && s.x == s.z {
+        collides.x
+    } else {
+        let b = beta.abs();
+        let sum = b.x + b.y + b.z;
+        if sum > 0.0 {
+            (b * collides).element_sum() / sum
+        } else {
+            collides.element_sum() / 3.0
+        }
+    };
+    (p > 0.0).then(|| connection / p)
 }
 
 /// Where light enters through the exit interface over a gap that scatters (`uncollided_entry`),
@@ -1077,7 +1137,12 @@ pub fn light_path(
     // Whether the walk's next interface vertex is the base reached without a collision from
     // an entry whose uncollided connection was made there.
     let mut made_uncollided = Rgb::ZERO;
+    // The first collision's exit connection in expectation over its depth, per unit of the
+    // throughput before the flight (`first_collision`): made if that flight collides in the
+    // slab under the entry.
+    let mut first: Option<Rgb> = None;
     for _ in 0..PATH_CAP {
+        let beta_flight = beta;
         // Weighted walk after an interface and the first medium vertices; analog roulette
         // after later medium vertices (dense media: many vertices that cost more time than
         // their weight saves variance).
@@ -1094,7 +1159,9 @@ pub fn light_path(
                 // The vertex, for the transmittances of both connections.
                 let at = stack.depth_at(pos.gap, pos.slab as usize, pos.z);
                 let in_cam = cam.filter(|c| c.gap == pos.gap);
-                if let Some(l) = chain.get(stack, exit, exit.k(pos.gap)) {
+                if let Some(v) = first.take().filter(|_| pos.slab == 0) {
+                    f += beta_flight * v;
+                } else if let Some(l) = chain.get(stack, exit, exit.k(pos.gap)) {
                     let t = stack.transmittance_from(&at, l.u);
                     let w = match (in_cam, cam_prev) {
                         (Some(c), Some((zx, px))) => c.walk_weight(slab, pos.z, dir, zx, px),
@@ -1141,6 +1208,7 @@ pub fn light_path(
                 dir = new_dir;
             }
             Event::Boundary { up } => {
+                first = None;
                 let Some((j, above)) = boundary_interface(stack, pos.gap, up) else {
                     return f;
                 };
@@ -1282,6 +1350,9 @@ pub fn light_path(
                     }
                 }
                 beta *= s.weight;
+                if through_exit && !reflected {
+                    first = first_collision(stack, exit, &mut chain, cam, beta, s.dir);
+                }
                 prev = match (tw, j, prev) {
                     (true, 0, Prev::Entry) => Prev::DownFrom(s.pdf * crossing(depth1, s.dir), 0.0),
                     (true, 0, _) if reflected && !above => {

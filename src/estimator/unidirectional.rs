@@ -316,7 +316,10 @@ fn first_collision(
     d: Vec3,
 ) -> Option<Rgb> {
     let gap = 1;
-    if !exit.top || d.z >= 0.0 || cam.is_some_and(|c| c.gap == gap) || stack.gaps[gap].anisotropic {
+    if stack.n() < 2 || !exit.top || d.z >= 0.0 || cam.is_some_and(|c| c.gap == gap) {
+        return None;
+    }
+    if stack.gaps[gap].anisotropic {
         return None;
     }
     let slab = stack.slabs_of(gap).first().filter(|s| s.scatters)?;

@@ -377,7 +377,10 @@ fn agrees_on_uncollided_entries() {
 /// under a smooth coat over a metal, where that connection is most of the value; a coloured
 /// medium (the flight's channel mixture) over a Lambertian base under a rough coat; a thin
 /// slab over a thick one, where most first collisions are in the second slab and keep the
-/// sampled connection; a forward-scattering medium at an oblique pair.
+/// sampled connection; a forward-scattering medium at an oblique pair; a dark isotropic
+/// medium over metal, whose every channel makes the expectation at the entry without the
+/// condition (`unconditional_channels`; the coloured medium does so in B and the two slabs in
+/// R only).
 #[test]
 fn agrees_on_first_collisions() {
     let u = LayeredEstimator::Unidirectional;
@@ -434,6 +437,19 @@ fn agrees_on_first_collisions() {
         u,
         dir(60.0, 0.0),
         dir(40.0, 180.0),
+        4.5,
+    );
+    let dark = material(&[
+        LayeredLayer::dielectric(1.5, 0.002),
+        LayeredLayer::medium(0.5, [4.0; 3], [0.12, 0.15, 0.2], 0.0),
+        LayeredLayer::conductor(metal, k, 0.05),
+    ]);
+    agree(
+        "dark, unconditional",
+        &dark,
+        u,
+        dir(30.0, 0.0),
+        dir(50.0, 90.0),
         4.5,
     );
 }

@@ -66,7 +66,8 @@
 //! walk skips that connection when its free flight gets through (`uncollided_entry`). And the
 //! exit connection of the entered light's first collision in the slab under the entry is made
 //! in expectation over the collision's depth, given that it collides there
-//! (`first_collision`).
+//! (`first_collision`), or at the entry without that condition in the channels where what
+//! follows either branch is small (`unconditional_channels`).
 //!
 //! **sample** is a weighted random walk from `wi`: absorption (media, Fresnel, albedo) stays in
 //! the throughput, which is the sample weight, and a path ends by Russian roulette only once
@@ -307,6 +308,9 @@ fn base_under_exit(stack: &Stack, exit: Exit) -> Option<(usize, usize)> {
 /// collision, that was most of the variance (measured on the bench against the sampled
 /// connection: the red mugs' G/B 1.3-4x, the coffee machine's B 2-4x, car paint's R
 /// 1.2-1.75x; stacks without a collision there unchanged, the table's thin slab 0.95x).
+/// Returns the expectation without the condition (per unit of `beta`), the probability of
+/// colliding in the slab (the conditional expectation is their ratio) and the channels that
+/// take the unconditional one at the entry (`unconditional_channels`).
 fn first_collision(
     stack: &Stack,
     exit: Exit,
@@ -314,7 +318,7 @@ fn first_collision(
     cam: Option<Camera>,
     beta: Rgb,
     d: Vec3,
-) -> Option<Rgb> {
+) -> Option<(Rgb, f32, Rgb)> {
     let gap = 1;
     if stack.n() < 2 || !exit.top || d.z >= 0.0 || cam.is_some_and(|c| c.gap == gap) {
         return None;
@@ -345,7 +349,59 @@ fn first_collision(
             collides.element_sum() / 3.0
         }
     };
-    (p > 0.0).then(|| connection / p)
+    (p > 0.0).then(|| (connection, p, unconditional_channels(stack, slab)))
+}
+
+/// Mean cosine below which a slab counts as isotropic for `unconditional_channels`.
+const ISOTROPIC_G: f32 = 0.05;
+
+/// Where the return of light that passes the slab, and of what follows a collision there,
+/// stays below this fraction of the slab's albedo, a channel makes the first collision's
+/// connection unconditionally (see `unconditional_channels`).
+const FIRST_COLLISION_RETURN: f32 = 0.3;
+
+/// The channels in which `first_collision`'s expectation is made at the entry without the
+/// condition that the flight collides in the slab, the walk then skipping that connection in
+/// those channels (per channel, so each channel's estimate stays unbiased). The conditional
+/// expectation keeps the walk's either-or of colliding or passing, whose two branches were
+/// antithetic where the light that passes brings back about as much as the collision would
+/// (a bright base or bright media below, or a high albedo whose later collisions do); where
+/// both are small against the connection, the either-or is only noise. Per channel, at normal
+/// incidence: the return of light that crosses the slab twice without a collision over the
+/// base (a Lambertian base's albedo, else 1; the slabs below by their absorption optical
+/// depth) and the second collision's share (albedo² times the slab's collision probability),
+/// against `FIRST_COLLISION_RETURN` times the albedo; isotropic slabs only (car paint's
+/// g 0.4 slab lost 0.6-0.8× in R). Measured on the bench against the conditional expectation
+/// (relative variance, the time the same): the red mugs' G/B 3.3-8.9×, the coffee machine's
+/// B 4×, the table's B 2-4×; the channels it leaves alone would have lost up to 0.6×
+/// (the coffee machine's G, the table's G 0.75×) or gained up to 1.5× (the mug's left half).
+fn unconditional_channels(stack: &Stack, slab: &crate::medium::Slab) -> Rgb {
+    let isotropic = matches!(slab.phase, crate::medium::Phase::Hg(g) if g.abs() < ISOTROPIC_G);
+    if !isotropic {
+        return Rgb::ZERO;
+    }
+    let mut below = match stack.interfaces.last().map(|it| &it.kind) {
+        Some(crate::interface::Kind::Diffuse { albedo }) => *albedo,
+        _ => Rgb::ONE,
+    };
+    for g in 1..stack.n() {
+        for s in stack.slabs_of(g).iter().skip(usize::from(g == 1)) {
+            let albedo = if s.scatters { s.albedo } else { Rgb::ZERO };
+            below *=
+                crate::medium::attenuation(2.0 * s.sigma_t * s.thickness * (Rgb::ONE - albedo));
+        }
+    }
+    let tau = slab.sigma_t * slab.thickness;
+    let a = slab.albedo;
+    let passed = crate::medium::attenuation(2.0 * tau) * below;
+    let later = a * a * (Rgb::ONE - crate::medium::attenuation(tau));
+    let mut share = Rgb::ZERO;
+    for c in 0..3 {
+        if a[c] > 0.0 && passed[c] + later[c] < FIRST_COLLISION_RETURN * a[c] {
+            share[c] = 1.0;
+        }
+    }
+    share
 }
 
 /// Where light enters through the exit interface over a gap that scatters (`uncollided_entry`),
@@ -1142,7 +1198,7 @@ pub fn light_path(
     let mut made_uncollided = Rgb::ZERO;
     // The first collision's exit connection in expectation over its depth, per unit of the
     // throughput before the flight (`first_collision`): made if that flight collides in the
-    // slab under the entry.
+    // slab under the entry (0 in the channels that made it at the entry).
     let mut first: Option<Rgb> = None;
     for _ in 0..PATH_CAP {
         let beta_flight = beta;
@@ -1354,7 +1410,12 @@ pub fn light_path(
                 }
                 beta *= s.weight;
                 if through_exit && !reflected {
-                    first = first_collision(stack, exit, &mut chain, cam, beta, s.dir);
+                    first = first_collision(stack, exit, &mut chain, cam, beta, s.dir).map(
+                        |(connection, p, share)| {
+                            f += beta * connection * share;
+                            connection / p * (Rgb::ONE - share)
+                        },
+                    );
                 }
                 prev = match (tw, j, prev) {
                     (true, 0, Prev::Entry) => Prev::DownFrom(s.pdf * crossing(depth1, s.dir), 0.0),
@@ -1423,4 +1484,56 @@ pub fn sample_path(
     }
     stats.cap_hit = true;
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::stack::{resolve_into, Reduce};
+    use crate::LayeredShadingPoint;
+
+    fn channels(json: &str) -> Rgb {
+        let m = crate::json::material_from_json(json.as_bytes(), None).unwrap();
+        let p = LayeredShadingPoint {
+            uv: [0.5; 2],
+            position: [0.0; 3],
+            normal: [0.0, 0.0, 1.0],
+            tangent: [1.0, 0.0, 0.0],
+            primitive_id: 0,
+        };
+        let mut stack = Stack::new();
+        resolve_into(&m, &p, Reduce::All, &mut |_| {}, &mut stack).unwrap();
+        unconditional_channels(&stack, &stack.slabs_of(1)[0])
+    }
+
+    /// The channels that take the first collision's expectation at the entry, on the bench's
+    /// stacks where it was measured: only the absorbed channels whose light that passes
+    /// brings little back, and no anisotropic phase function.
+    #[test]
+    fn unconditional_channels_are_the_dark_ones() {
+        let coat = r#"{"interface": "dielectric", "ior": 1.5, "alpha": 0.001}"#;
+        let metal = r#"{"interface": "conductor", "eta": [1.66, 0.88, 0.52], "k": [9.22, 6.27, 4.84], "alpha": 0.05}"#;
+        // The table: a thin slab over a dark Lambertian base, dark in B.
+        let table = format!(
+            r#"{{"layers": [{coat}, {{"medium": {{"thickness": 0.05, "sigma_t": [0.5, 1.0, 2.0], "albedo": 0.6, "g": 0.0}}}},
+            {{"interface": "diffuse", "albedo": [0.45, 0.25, 0.12]}}]}}"#
+        );
+        assert_eq!(channels(&table), Rgb::new(0.0, 0.0, 1.0));
+        // The red mug: a dark isotropic medium in G and B over a second medium and metal.
+        let mug = |g: f32| {
+            format!(
+                r#"{{"layers": [{coat}, {{"medium": {{"thickness": 0.5, "sigma_t": 4.0, "albedo": [0.95, 0.2, 0.15], "g": {g}}}}},
+                {{"interface": "null"}}, {{"medium": {{"thickness": 0.5, "sigma_t": [1.0, 3.0, 3.0], "albedo": [0.9, 0.1, 0.1], "g": 0.0}}}}, {metal}]}}"#
+            )
+        };
+        assert_eq!(channels(&mug(0.0)), Rgb::new(0.0, 1.0, 1.0));
+        // Forward scattering: none (car paint's g 0.4 lost with it).
+        assert_eq!(channels(&mug(0.4)), Rgb::ZERO);
+        // A bright medium below keeps the either-or (the mug's centre).
+        let bright = format!(
+            r#"{{"layers": [{coat}, {{"medium": {{"thickness": 0.3, "sigma_t": [3.0, 2.0, 1.0], "albedo": [0.3, 0.6, 0.9], "g": 0.0}}}},
+            {{"interface": "null"}}, {{"medium": {{"thickness": 0.3, "sigma_t": 1.0, "albedo": 0.95, "g": 0.0}}}}, {{"interface": "diffuse", "albedo": 1.0}}]}}"#
+        );
+        assert_eq!(channels(&bright), Rgb::ZERO);
+    }
 }

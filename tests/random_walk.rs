@@ -246,7 +246,8 @@ fn agrees_over_thin_scattering_gaps() {
 
 /// Gaps that do not scatter, where the unidirectional chain draws several samples of the
 /// direction under the exit interface (`exit_samples`): an absorbing gap over a Lambertian
-/// base, and a clear gap between two rough dielectrics seen in transmission (exit below).
+/// base, narrow lobes over an absorbing gap (the roulette's floor, `peak_potential`), and a
+/// clear gap between two rough dielectrics seen in transmission (exit below).
 #[test]
 fn agrees_over_gaps_without_scattering() {
     let absorbing = material(&[
@@ -269,6 +270,29 @@ fn agrees_over_gaps_without_scattering() {
         u,
         dir(60.0, 0.0),
         dir(40.0, 180.0),
+        4.5,
+    );
+    // Narrow lobes over an absorbing gap, where the roulette keeps paths by the base's peak
+    // connection (`peak_potential`).
+    let narrow = material(&[
+        LayeredLayer::dielectric(1.5, 0.02),
+        LayeredLayer::medium(1.0, [0.2, 1.0, 3.0], [0.0; 3], 0.0),
+        LayeredLayer::conductor([0.2, 0.924, 1.102], [3.912, 2.452, 2.142], 0.03),
+    ]);
+    agree(
+        "narrow lobes, oblique",
+        &narrow,
+        u,
+        dir(60.0, 0.0),
+        dir(40.0, 180.0),
+        4.5,
+    );
+    agree(
+        "narrow lobes, off-specular",
+        &narrow,
+        u,
+        dir(30.0, 0.0),
+        dir(40.0, 90.0),
         4.5,
     );
     let clear = material(&[

@@ -121,12 +121,19 @@ fn weighted_medium_vertices(stack: &Stack) -> u32 {
 /// with probability `max(beta) / below`, so survivors carry at least that.
 #[inline]
 fn roulette(beta: &mut Rgb, below: f32, rng: &mut Sampler) -> bool {
+    roulette_floor(beta, below, 0.0, rng)
+}
+
+/// `roulette` surviving with probability at least `floor` (any function of the path so far
+/// keeps it unbiased; see `peak_potential`).
+#[inline]
+fn roulette_floor(beta: &mut Rgb, below: f32, floor: f32, rng: &mut Sampler) -> bool {
     let q = beta.max_element();
     if !(q > 0.0) || !q.is_finite() {
         return false;
     }
-    if q < below {
-        let p = q / below;
+    if q < below && floor < 1.0 {
+        let p = (q / below).max(floor);
         if rng.uniform() >= p {
             return false;
         }
@@ -655,6 +662,59 @@ fn next_prev(prev: Prev, reflected: bool, from_exit_side: bool, delta: bool, pdf
     } else {
         Prev::Other
     }
+}
+
+/// Base roughness below which `peak_potential` applies.
+const POTENTIAL_BASE_ALPHA: f32 = 0.04;
+
+/// A survivor of the roulette contributes at most about this many times what its path has
+/// gathered (`peak_potential`).
+const POTENTIAL_FACTOR: f32 = 4.0;
+
+/// Vertices of a path after which `peak_potential` no longer raises the roulette's survival.
+const POTENTIAL_VERTICES: u64 = 32;
+
+/// Over a clear or absorbing gap onto a narrow glossy base (`POTENTIAL_BASE_ALPHA`, the
+/// teapot's α 0.025 under an α 0.01 coat), the light the top reflects back down may reach
+/// the base within a roughness width of its peak towards the chain link, and connect there at
+/// up to the base's peak value `V` (per channel, returned here): off that peak the single
+/// bounce is small, so a roulette survivor (throughput 0.25 after a Fresnel reflection of
+/// 4-8%) contributed up to 1500 times the mean, and the per-path variance moved with the few
+/// such samples a run drew (relative σ 0.3-2.2 in R off-specular, depending on the seeds).
+/// The roulette then keeps a path with probability at least `beta V / (POTENTIAL_FACTOR f)`
+/// (`f` what the path has gathered, per channel, the largest), which bounds a survivor's
+/// contribution by a few times that. Measured on the bench against the plain roulette: the
+/// teapot's off-specular R 0.30 and 2.2 → 0.18 relative σ at both seed ranges (7.5x GHZ18
+/// instead of 0.2-5x) for 2.4x the vertices, its G/B 12.7 / 7.6x → 6.8 / 3.9x the better
+/// baseline; over the wider bases (α 0.05-0.1) it cost their absorbed channels 10-35% off
+/// the peak for little, so not there.
+fn peak_potential(stack: &Stack, exit: Exit, chain: &mut Chain, wi: Vec3) -> Option<Rgb> {
+    if !exit.top || wi.z <= 0.0 || stack.n() != 2 || stack.slabs.iter().any(|s| s.scatters) {
+        return None;
+    }
+    let base = &stack.interfaces[1];
+    let g = base.ggx;
+    let glossy = !base.smooth && !matches!(base.kind, crate::interface::Kind::Diffuse { .. });
+    if !glossy || (g.ax * g.ay).sqrt() >= POTENTIAL_BASE_ALPHA || base.frame.is_some() {
+        return None;
+    }
+    let l = chain.get(stack, exit, 1)?;
+    // The direction whose mirror image is the link: the peak of the base's lobe.
+    let m = Vec3::new(-l.u.x, -l.u.y, l.u.z);
+    Some(base.eval(m, l.u) * stack.gap_transmittance(1, l.u) * l.a)
+}
+
+/// The roulette's floor for a path with throughput `beta` that has gathered `f`, under a
+/// base whose peak connection is worth `v` (`peak_potential`).
+#[inline]
+fn potential_floor(v: Rgb, beta: Rgb, f: Rgb) -> f32 {
+    let mut m = 0.0f32;
+    for c in 0..3 {
+        if f[c] > 0.0 {
+            m = m.max(beta[c] * v[c] / (POTENTIAL_FACTOR * f[c]));
+        }
+    }
+    m
 }
 
 /// Roughness below which the interface under the top counts as narrow (see `eval_path`).
@@ -1239,6 +1299,7 @@ pub fn light_path(
     // throughput before the flight (`first_collision`): made if that flight collides in the
     // slab under the entry (0 in the channels that made it at the entry).
     let mut first: Option<Rgb> = None;
+    let potential = peak_potential(stack, exit, &mut chain, wi);
     for _ in 0..PATH_CAP {
         let beta_flight = beta;
         // Weighted walk after an interface and the first medium vertices; analog roulette
@@ -1476,7 +1537,13 @@ pub fn light_path(
                 cam_prev = cam.filter(|c| c.gap == gap).map(|_| (pos.z, s.pdf));
             }
         }
-        if !roulette(&mut beta, rr_below, rng) {
+        let floor = match potential {
+            // Light trapped by total internal reflection over a clear gap keeps its
+            // throughput for many bounces: the floor ends with `POTENTIAL_VERTICES`.
+            Some(v) if stats.vertices < POTENTIAL_VERTICES => potential_floor(v, beta, f),
+            _ => 0.0,
+        };
+        if !roulette_floor(&mut beta, rr_below, floor, rng) {
             return f;
         }
     }

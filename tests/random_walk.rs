@@ -68,24 +68,17 @@ fn agree(
     wo: [f32; 3],
     k: f64,
 ) {
-    agree_to(name, m, other, wi, wo, k, 0.0017);
-}
-
-/// `agree` with each estimate converged to the relative standard error `rel` (at most
-/// 6M paths at `agree`'s 0.0017, more in proportion to 1 / rel²).
-fn agree_to(
-    name: &str,
-    m: &LayeredMaterial,
-    other: LayeredEstimator,
-    wi: [f32; 3],
-    wo: [f32; 3],
-    k: f64,
-    rel: f64,
-) {
     let s = seed();
-    let cap = (6.0e6 * (0.0017 / rel).powi(2)) as u32;
-    let (fr, er) = converged(m, LayeredEstimator::RandomWalk, wi, wo, rel, cap, 100 + s);
-    let (fo, eo) = converged(m, other, wi, wo, rel, cap, 200 + s);
+    let (fr, er) = converged(
+        m,
+        LayeredEstimator::RandomWalk,
+        wi,
+        wo,
+        0.0017,
+        6_000_000,
+        100 + s,
+    );
+    let (fo, eo) = converged(m, other, wi, wo, 0.0017, 6_000_000, 200 + s);
     let se: V3 = std::array::from_fn(|c| (er[c] * er[c] + eo[c] * eo[c]).sqrt());
     let c = (0..3).max_by(|&a, &b| fo[a].total_cmp(&fo[b])).unwrap();
     eprintln!("{name}: rw {fr:?} ± {er:?}, {other:?} {fo:?} ± {eo:?}");
@@ -200,39 +193,33 @@ fn agrees_on_a_transmissive_stack() {
     );
 }
 
-/// A thin scattering slab over a Lambertian base, where the chain still draws several samples
-/// of the direction under the exit interface (`thin_over_lambertian`): medium vertices connect
-/// to the first, the base to all of them with the crossing factor in their weights; and the
-/// grazing pair, which keeps one sample.
+/// A thin scattering slab over a Lambertian base under a rough coat (the table's stack, with
+/// more of its value in the slab): most entered light crosses the slab, so the first
+/// collision's expectation and the walk's base connections share the value; and the grazing
+/// pair, where the coat's reflection dominates.
 #[test]
 fn agrees_over_thin_scattering_gaps() {
-    // A rough coat, whose chain density is near the base's, so that the weights balance and
-    // the crossing factor matters.
     let thin = material(&[
         LayeredLayer::dielectric(1.5, 0.5),
         LayeredLayer::medium(0.1, [2.4, 2.0, 1.6], [0.7; 3], 0.0),
         LayeredLayer::diffuse([0.6, 0.4, 0.2]),
     ]);
     let u = LayeredEstimator::Unidirectional;
-    // Converged further than `agree`: leaving the crossing factor out of the base's weights
-    // biases these pairs by 0.5-0.8%.
-    agree_to(
+    agree(
         "thin slab",
         &thin,
         u,
         dir(20.0, 0.0),
         dir(50.0, 120.0),
         4.5,
-        0.0006,
     );
-    agree_to(
+    agree(
         "thin slab, normal",
         &thin,
         u,
         dir(0.0, 0.0),
         dir(5.0, 90.0),
         4.5,
-        0.0006,
     );
     agree(
         "thin slab, grazing",

@@ -248,54 +248,21 @@ const EXIT_SAMPLES: usize = 3;
 /// channels, lacquered metal (clear and absorbing gaps, the teapot, pbrt's coated conductor)
 /// 1.0-1.4x -> 2.0-3.3x at normal and near-specular pairs, no pair worse beyond noise; with
 /// a scattering gap (medium vertices connect too, each at a phase function and a
-/// transmittance per sample) 1.2-1.4x -> 0.9-1.2x, so one sample there, unless the gap is
-/// thin (`thin_over_lambertian`). The three-way MIS weighs one link; a stochastic exit
-/// interface pays a walk per sample.
-fn exit_samples(stack: &Stack, exit: Exit, tw: bool, wi: Vec3, wo: Vec3) -> usize {
+/// transmittance per sample) 1.2-1.4x -> 0.9-1.2x, so one sample there (over the table's thin
+/// slab three samples gained 1.7x in G but cost the demo render 8% of its time, where the
+/// floor is that stack and the evaluation's noise is 2% of the image's). The three-way MIS
+/// weighs one link; a stochastic exit interface pays a walk per sample.
+fn exit_samples(stack: &Stack, exit: Exit, tw: bool) -> usize {
     if tw || stack.n() < 2 {
         return 1;
     }
     let it = &stack.interfaces[exit.interface_of(1)];
     let scatters = stack.slabs_of(exit.gap(1)).iter().any(|s| s.scatters);
-    if it.smooth || it.is_opaque() || it.stochastic() {
+    if it.smooth || it.is_opaque() || it.stochastic() || scatters {
         1
-    } else if !scatters || thin_over_lambertian(stack, exit, wi, wo) {
-        EXIT_SAMPLES
     } else {
-        1
+        EXIT_SAMPLES
     }
-}
-
-/// Optical depth (largest channel) of the scattering slabs under the exit interface below
-/// which a gap over a Lambertian base still takes `EXIT_SAMPLES` samples of link 1.
-const THIN_SCATTERING: f32 = 0.25;
-
-/// Whether the scattering gap under the exit interface is thin (`THIN_SCATTERING`) over a
-/// Lambertian base and neither direction is within `SPLIT_MAX_SIN` of grazing: few paths
-/// collide there, so the spread of link 1 through the rough exit interface is still the
-/// leading variance of the base's connections. The medium vertices connect to the first
-/// sample only (their connection has no competitor), the interface vertices to all of them
-/// with the crossing factor in their weights. Measured on the bench (the table, τ 0.1
-/// under an α 0.15 coat) against one sample: 1.65-1.8x in G, 1.0-1.1x in R and B at the
-/// normal, oblique and specular pairs, 0.8-0.97x at grazing (so not there); over a glossy
-/// base no gain (a thin slab over an α 0.1 metal 0.8-1.3x), where the split entry that
-/// gains over clear gaps would need the walk's collisions in its shares.
-fn thin_over_lambertian(stack: &Stack, exit: Exit, wi: Vec3, wo: Vec3) -> bool {
-    let Some((base, gap)) = base_under_exit(stack, exit) else {
-        return false;
-    };
-    let lambertian = matches!(
-        stack.interfaces[base].kind,
-        crate::interface::Kind::Diffuse { .. }
-    );
-    let cos = wi.z.abs().min(wo.z.abs());
-    let depth: f32 = stack
-        .slabs_of(gap)
-        .iter()
-        .filter(|s| s.scatters)
-        .map(|s| s.sigma_t.max_element() * s.thickness)
-        .sum();
-    lambertian && depth < THIN_SCATTERING && 1.0 - cos * cos <= SPLIT_MAX_SIN * SPLIT_MAX_SIN
 }
 
 /// Where light enters through the exit interface (reflection) over a gap with `n1 > 1` exit
@@ -320,10 +287,7 @@ fn split_entry(stack: &Stack, exit: Exit, n1: usize, wi: Vec3, wo: Vec3) -> Opti
     let (base, gap) = base_under_exit(stack, exit)?;
     let it = &stack.interfaces[base];
     let lambertian = matches!(it.kind, crate::interface::Kind::Diffuse { .. });
-    // The walk's collisions in a scattering gap would not divide its base connection among
-    // the refractions (`shared`): only over a gap without scattering.
-    let scatters = stack.slabs_of(gap).iter().any(|s| s.scatters);
-    (!it.smooth && !lambertian && !scatters).then_some((base, gap))
+    (!it.smooth && !lambertian).then_some((base, gap))
 }
 
 /// The interface on the far side of the gap under the exit interface, and that gap.
@@ -956,8 +920,8 @@ fn link_weight(stack: &Stack, l: &Link, g: usize, own: f32) -> f32 {
 /// the density of the vertex's sampler) to the chain's `n1` samples of link 1: each with
 /// weight `1 / n1` and the power heuristic against the vertex's own sampling, whose
 /// competitor is now `n1` samples of the chain's density (its transmission connection at the
-/// exit interface counts them the same way), and crosses the gap by free flight (the
-/// crossing factor, as in `link_weight`, 1 where the gap does not scatter).
+/// exit interface counts them the same way). The gap does not scatter (`exit_samples`), so
+/// its connections and sampled crossings carry the same transmittance.
 fn connect_firsts(
     stack: &Stack,
     it: &Interface,
@@ -970,13 +934,12 @@ fn connect_firsts(
     // Each sample pair of a split entry (`split_entry`) is one of `shared * n1` samples of
     // the chain connection.
     let n = chain.n1 as f32 * shared;
-    let depth = scattering_depth(stack, exit.gap(1), None);
     let mut f = Rgb::ZERO;
     for l in chain.firsts(stack, exit) {
         if l.a == Rgb::ZERO {
             continue;
         }
-        let w = power(n * l.pdf, own(l.u) * crossing(depth, l.u));
+        let w = power(n * l.pdf, own(l.u));
         if w > 0.0 {
             f += it.eval(a, l.u) * l.a * (w / n);
         }
@@ -1260,7 +1223,7 @@ pub fn light_path(
         let g = stack.interfaces[1].ggx;
         (g.ax * g.ay).sqrt() < NARROW_ALPHA
     };
-    chain.n1 = exit_samples(stack, exit, tw, wi, wo);
+    chain.n1 = exit_samples(stack, exit, tw);
     let refl = if tw {
         Reflected::new(stack, &mut chain, exit, rng)
     } else {

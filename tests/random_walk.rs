@@ -205,14 +205,7 @@ fn agrees_over_thin_scattering_gaps() {
         LayeredLayer::diffuse([0.6, 0.4, 0.2]),
     ]);
     let u = LayeredEstimator::Unidirectional;
-    agree(
-        "thin slab",
-        &thin,
-        u,
-        dir(20.0, 0.0),
-        dir(50.0, 120.0),
-        4.5,
-    );
+    agree("thin slab", &thin, u, dir(20.0, 0.0), dir(50.0, 120.0), 4.5);
     agree(
         "thin slab, normal",
         &thin,

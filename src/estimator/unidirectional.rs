@@ -317,9 +317,11 @@ fn base_under_exit(stack: &Stack, exit: Exit) -> Option<(usize, usize)> {
 /// collision, that was most of the variance (measured on the bench against the sampled
 /// connection: the red mugs' G/B 1.3-4x, the coffee machine's B 2-4x, car paint's R
 /// 1.2-1.75x; stacks without a collision there unchanged, the table's thin slab 0.95x).
-/// Returns the expectation without the condition (per unit of `beta`), the probability of
-/// colliding in the slab (the conditional expectation is their ratio) and the channels that
-/// take the unconditional one at the entry (`unconditional_channels`).
+/// Returns the expectation without the condition (per unit of `beta`) and the probability of
+/// colliding in the slab (the conditional expectation is their ratio). Out of line, like
+/// `unconditional_channels`: inlined into `light_path`, they made every stack's paths 6%
+/// slower (measured against the random walk in one process), first collisions or not.
+#[inline(never)]
 fn first_collision(
     stack: &Stack,
     exit: Exit,
@@ -327,7 +329,7 @@ fn first_collision(
     cam: Option<Camera>,
     beta: Rgb,
     d: Vec3,
-) -> Option<(Rgb, f32, Rgb)> {
+) -> Option<(Rgb, f32)> {
     let gap = 1;
     if stack.n() < 2 || !exit.top || d.z >= 0.0 || cam.is_some_and(|c| c.gap == gap) {
         return None;
@@ -358,7 +360,7 @@ fn first_collision(
             collides.element_sum() / 3.0
         }
     };
-    (p > 0.0).then(|| (connection, p, unconditional_channels(stack, slab)))
+    (p > 0.0).then_some((connection, p))
 }
 
 /// Mean cosine below which a slab counts as isotropic for `unconditional_channels`.
@@ -384,6 +386,7 @@ const FIRST_COLLISION_RETURN: f32 = 0.3;
 /// (relative variance, the time the same): the red mugs' G/B 3.3-8.9×, the coffee machine's
 /// B 4×, the table's B 2-4×; the channels it leaves alone would have lost up to 0.6×
 /// (the coffee machine's G, the table's G 0.75×) or gained up to 1.5× (the mug's left half).
+#[inline(never)]
 fn unconditional_channels(stack: &Stack, slab: &crate::medium::Slab) -> Rgb {
     let isotropic = matches!(slab.phase, crate::medium::Phase::Hg(g) if g.abs() < ISOTROPIC_G);
     if !isotropic {
@@ -1473,12 +1476,13 @@ pub fn light_path(
                 }
                 beta *= s.weight;
                 if through_exit && !reflected {
-                    first = first_collision(stack, exit, &mut chain, cam, beta, s.dir).map(
-                        |(connection, p, share)| {
-                            f += beta * connection * share;
-                            connection / p * (Rgb::ONE - share)
-                        },
-                    );
+                    if let Some((connection, p)) =
+                        first_collision(stack, exit, &mut chain, cam, beta, s.dir)
+                    {
+                        let share = unconditional_channels(stack, &stack.slabs_of(1)[0]);
+                        f += beta * connection * share;
+                        first = Some(connection / p * (Rgb::ONE - share));
+                    }
                 }
                 prev = match (tw, j, prev) {
                     (true, 0, Prev::Entry) => Prev::DownFrom(s.pdf * crossing(depth1, s.dir), 0.0),

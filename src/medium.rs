@@ -177,13 +177,7 @@ impl Slab {
                 Flight::Pass { weight: Rgb::ONE }
             };
         }
-        let b = beta.abs();
-        let sum = b.x + b.y + b.z;
-        let p = if sum > 0.0 {
-            b / sum
-        } else {
-            Rgb::splat(1.0 / 3.0)
-        };
+        let p = channel_mixture(beta);
         let c = if u[0] < p.x {
             s.x
         } else if u[0] < p.x + p.y {
@@ -209,6 +203,19 @@ impl Slab {
                 weight: safe_div(tr, (p * tr).element_sum()),
             }
         }
+    }
+}
+
+/// The channel probabilities of a chromatic free flight (`Slab::fly`): proportional to the
+/// throughput `beta`, uniform where it is zero.
+#[inline]
+pub fn channel_mixture(beta: Rgb) -> Rgb {
+    let b = beta.abs();
+    let sum = b.x + b.y + b.z;
+    if sum > 0.0 {
+        b / sum
+    } else {
+        Rgb::splat(1.0 / 3.0)
     }
 }
 

@@ -352,13 +352,7 @@ fn first_collision(
     let p = if s.x == s.y && s.x == s.z {
         collides.x
     } else {
-        let b = beta.abs();
-        let sum = b.x + b.y + b.z;
-        if sum > 0.0 {
-            (b * collides).element_sum() / sum
-        } else {
-            collides.element_sum() / 3.0
-        }
+        (crate::medium::channel_mixture(beta) * collides).element_sum()
     };
     (p > 0.0).then_some((connection, p))
 }

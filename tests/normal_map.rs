@@ -271,3 +271,73 @@ fn anisotropy_keeps_its_orientation_under_a_nearly_flat_map() {
         }
     }
 }
+
+/// Light traced entering along `wi` and connected towards `wo` (eval picks the order itself),
+/// the normal maps' walks seeded per path.
+fn traced(m: &LayeredMaterial, wi: [f32; 3], wo: [f32; 3], n: u64, seed: u64) -> (V3, V3) {
+    use layered::estimator::{unidirectional::light_path, PathStats};
+    use layered::stack::{self, Reduce, Stack};
+    let mut st = Stack::new();
+    stack::resolve_into(m, &point(), Reduce::All, &mut |_| {}, &mut st).expect("resolve");
+    let (wi, wo) = (
+        glam::Vec3::from(wi).normalize(),
+        glam::Vec3::from(wo).normalize(),
+    );
+    let s0 = stats::stream(seed);
+    par_mean(n, |i| {
+        st.seed(s0 ^ i.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let mut rng = layered::rng::Sampler::new(s0.wrapping_add(i));
+        let f = light_path(&st, wi, wo, &mut rng, &mut PathStats::default());
+        [f.x as f64, f.y as f64, f.z as f64]
+    })
+}
+
+/// Eval chooses which direction light enters along by reciprocity, normal-mapped stacks
+/// included: traced either way, a mapped coat over a mapped metal, a coat over a mapped
+/// Lambertian and a mapped rough slab in transmission (f(wi -> wo) / eta(wo)^2 = f(wo -> wi) /
+/// eta(wi)^2) agree at 1% of f.
+#[test]
+fn normal_mapped_stacks_are_reciprocal() {
+    let gold = LayeredLayer::conductor([0.2, 0.92, 1.1], [3.91, 2.45, 2.14], 0.3);
+    let amber = LayeredLayer::medium(0.5, [0.2, 0.6, 1.2], [0.0; 3], 0.0);
+    let haze = LayeredLayer::medium(0.3, [1.0; 3], [0.8, 0.6, 0.4], 0.3);
+    let coat = LayeredLayer::dielectric(1.5, 0.2);
+    let mut lacquer = mapped(&[coat, amber, gold], 0, &TILTS[0]);
+    lacquer.layers[2].normal_map = 1;
+    let coated = mapped(
+        &[coat, haze, LayeredLayer::diffuse([0.8, 0.6, 0.4])],
+        2,
+        &TILTS[0],
+    );
+    let slab = mapped(
+        &[coat, haze, LayeredLayer::dielectric(1.5, 0.3)],
+        0,
+        &TILTS[0],
+    );
+    let reflection = [
+        (dir(20.0, 0.0), dir(60.0, 140.0)),
+        (dir(70.0, 30.0), dir(15.0, 250.0)),
+    ];
+    for (name, m, n) in [
+        ("mapped lacquer", lacquer, 800_000),
+        ("mapped base", coated, 400_000),
+    ] {
+        for (k, (a, b)) in reflection.iter().enumerate() {
+            let ab = traced(&m, *a, *b, n, 50 + k as u64);
+            let ba = traced(&m, *b, *a, n, 60 + k as u64);
+            check_pair(
+                &format!("reciprocity, {name}, pair {k}"),
+                ab,
+                ba,
+                K,
+                AGAINST_ESTIMATOR,
+            );
+        }
+    }
+    // Exterior 1 above, 1.5 below: f(a -> b) / 2.25 = f(b -> a).
+    let (a, b) = (dir(30.0, 10.0), [0.2, -0.3, -0.85]);
+    let (f, e) = traced(&slab, a, b, 1_800_000, 70);
+    let ba = traced(&slab, b, a, 1_800_000, 71);
+    let scaled = (f.map(|x| x / 2.25), e.map(|x| x / 2.25));
+    check_pair("reciprocity, mapped slab", scaled, ba, K, AGAINST_ESTIMATOR);
+}

@@ -1165,21 +1165,40 @@ pub fn eval_path(
     rng: &mut Sampler,
     stats: &mut PathStats,
 ) -> Rgb {
-    // Light entering along the more grazing direction and connected towards the more normal
-    // one: its vertices lie where the connections' transmittance is high (measured on the
-    // bench: the off-specular pairs of coats over conductors and diffuse bases 0.55-0.65x ->
-    // 0.95-1.15x the random walk). Reciprocity makes both directions estimate the same f;
-    // normal maps break it, so their stacks keep the order.
-    if wo.z.abs() < wi.z.abs() && reciprocal(stack) {
+    if enters_along_wo(stack, wi, wo) {
         return light_path(stack, wo, wi, rng, stats) * reversal_factor(stack, wi, wo);
     }
     light_path(stack, wi, wo, rng, stats)
 }
 
-/// Whether the stack's BSDF is reciprocal, so that eval may trace light from either direction:
-/// everything but normal-mapped (tilted) interfaces.
-fn reciprocal(stack: &Stack) -> bool {
-    stack.interfaces.iter().all(|it| it.frame.is_none())
+/// Whether eval traces light entering along `wo` and connects towards `wi` (reciprocity makes
+/// both orders estimate the same f, normal-mapped interfaces included: `tests/normal_map.rs`).
+/// Without a normal map on the outer interfaces the more grazing direction enters, so the
+/// vertices lie where the connections' transmittance is high (measured on the bench: the
+/// off-specular pairs of coats over conductors and diffuse bases 0.55-0.65x -> 0.95-1.15x the
+/// random walk; the demo's floor, whose map is on its base, 0.44-0.87x -> 1.0x in B). Under a
+/// normal-mapped outer interface the order decides how heavy the tail of that interface's
+/// stochastic evaluations is, and light enters along the direction nearer its tilted normal
+/// (measured on the demo's teapot, a mapped coat α 0.02 over a mapped metal, two tilts, eight
+/// pairs: the worst pairs 0.03x -> 0.8x and 0.07x -> 0.7x the random walk, where tracing from
+/// `wi` only had been; the geometric rule lost up to 19x at others). A function of the
+/// directions and the stack, so either order is unbiased.
+fn enters_along_wo(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
+    let outer = |w: Vec3| {
+        let it = if w.z > 0.0 {
+            stack.interfaces.first()
+        } else {
+            stack.interfaces.last()
+        };
+        it.and_then(|it| it.frame).map(|f| f.n)
+    };
+    match (outer(wi), outer(wo)) {
+        (None, None) => wo.z.abs() < wi.z.abs(),
+        (ni, no) => {
+            let cos = |w: Vec3, n: Option<Vec3>| n.map_or(w.z, |n| w.dot(n)).abs();
+            cos(wo, no) > cos(wi, ni)
+        }
+    }
 }
 
 /// One path of the paper's estimator with light entering along `wi` and the chain from `wo`

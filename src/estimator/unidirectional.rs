@@ -683,8 +683,13 @@ const NARROW_ALPHA: f32 = 0.25;
 
 /// Whether the three-way MIS applies to light that is sent down into gap 1 (under the top),
 /// reflects once on the interface below and leaves straight up through the top: light
-/// enters and leaves through the top, the top is exposed, both interfaces are rough, and the
-/// one below is glossy (a Lambertian base gains nothing from it).
+/// enters and leaves through the top, the top is exposed, both interfaces are rough and not
+/// normal-mapped, and the one below is glossy (a Lambertian base gains nothing from it).
+/// Under a normal map every one of its connections evaluates the mapped interfaces by a walk
+/// of their microsurface, whose estimates are heavy-tailed: measured on the demo's teapot
+/// (mapped coat α 0.02 over a mapped metal α 0.08), without them its eval costs 3.2 µs a call
+/// instead of 5.5 (the random walk 2.8) and the render's evaluation noise falls 6x (4.8e-4 ->
+/// 8.1e-5 per pixel at 32 spp, the random walk's 1.3e-4).
 fn three_way(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
     wi.z > 0.0
         && wo.z > 0.0
@@ -692,6 +697,8 @@ fn three_way(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
         && stack.gaps[0].count == 0
         && !stack.interfaces[0].smooth
         && !stack.interfaces[1].smooth
+        && stack.interfaces[0].frame.is_none()
+        && stack.interfaces[1].frame.is_none()
         && !stack.interfaces[0].is_opaque()
         && !matches!(
             stack.interfaces[1].kind,

@@ -121,19 +121,54 @@ fn weighted_medium_vertices(stack: &Stack) -> u32 {
 /// with probability `max(beta) / below`, so survivors carry at least that.
 #[inline]
 fn roulette(beta: &mut Rgb, below: f32, rng: &mut Sampler) -> bool {
-    roulette_floor(beta, below, 0.0, rng)
+    roulette_floor(beta, below, below, 0.0, rng)
 }
 
-/// `roulette` surviving with probability at least `floor` (any function of the path so far
-/// keeps it unbiased; see `peak_potential`).
+/// Optical depth of the scattering media above which eval's roulette raises its survivors to
+/// more than `ROULETTE_BELOW` (`roulette_survivor`).
+const DENSE_DEPTH: f32 = 0.5;
+
+/// The throughput eval's roulette raises a survivor to (it survives with `max(beta)` over
+/// this): `ROULETTE_BELOW`, or, over scattering media of optical depth `DENSE_DEPTH` or more,
+/// up to twice that, by `1 + min(|cos wi|, |cos wo|)`. There light comes back over many
+/// vertices of small weight, and a shorter walk saves more time than it costs variance in the
+/// channels the medium absorbs; near grazing, where the coat traps light for many returns,
+/// less so. Measured on the bench against the random walk (divisor 0.25 -> this): the mug's
+/// left half in B 0.94-1.08x -> 1.02-1.13x, its centre 1.12-1.36x -> 1.10-1.48x, car paint
+/// 2-4% up; a constant 0.5 had lost at grazing (the coffee machine's G 0.88x -> 0.49x) and
+/// over thin or clear gaps (pbrt's coated diffuse 1.68x -> 1.26x), where it does not apply.
+/// A function of the stack and the directions, so the roulette stays unbiased.
+fn roulette_survivor(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
+    let depth: f32 = stack
+        .slabs
+        .iter()
+        .filter(|s| s.scatters)
+        .map(|s| s.sigma_t.element_sum() / 3.0 * s.thickness)
+        .sum();
+    if depth >= DENSE_DEPTH {
+        ROULETTE_BELOW * (1.0 + wi.z.abs().min(wo.z.abs()))
+    } else {
+        ROULETTE_BELOW
+    }
+}
+
+/// `roulette` below `below`, survivors raised to `survivor` (at least `below`), surviving with
+/// probability at least `floor` (any function of the path so far keeps it unbiased; see
+/// `peak_potential`).
 #[inline]
-fn roulette_floor(beta: &mut Rgb, below: f32, floor: f32, rng: &mut Sampler) -> bool {
+fn roulette_floor(
+    beta: &mut Rgb,
+    below: f32,
+    survivor: f32,
+    floor: f32,
+    rng: &mut Sampler,
+) -> bool {
     let q = beta.max_element();
     if !(q > 0.0) || !q.is_finite() {
         return false;
     }
     if q < below && floor < 1.0 {
-        let p = (q / below).max(floor);
+        let p = (q / survivor).max(floor);
         if rng.uniform() >= p {
             return false;
         }
@@ -1286,6 +1321,7 @@ pub fn light_path(
     // slab under the entry (0 in the channels that made it at the entry).
     let mut first: Option<Rgb> = None;
     let potential = peak_potential(stack, exit, &mut chain, wi);
+    let survivor = roulette_survivor(stack, wi, wo);
     for _ in 0..PATH_CAP {
         let beta_flight = beta;
         // Weighted walk after an interface and the first medium vertices; analog roulette
@@ -1530,7 +1566,8 @@ pub fn light_path(
             Some(v) if stats.vertices < POTENTIAL_VERTICES => potential_floor(v, beta, f),
             _ => 0.0,
         };
-        if !roulette_floor(&mut beta, rr_below, floor, rng) {
+        let raised = if rr_below < 1.0 { survivor } else { rr_below };
+        if !roulette_floor(&mut beta, rr_below, raised, floor, rng) {
             return f;
         }
     }

@@ -130,14 +130,15 @@ const DENSE_DEPTH: f32 = 0.5;
 
 /// The throughput eval's roulette raises a survivor to (it survives with `max(beta)` over
 /// this): `ROULETTE_BELOW`, or, over scattering media of optical depth `DENSE_DEPTH` or more,
-/// up to twice that, by `1 + min(|cos wi|, |cos wo|)`. There light comes back over many
-/// vertices of small weight, and a shorter walk saves more time than it costs variance in the
-/// channels the medium absorbs; near grazing, where the coat traps light for many returns,
-/// less so. Measured on the bench against the random walk (divisor 0.25 -> this): the mug's
-/// left half in B 0.94-1.08x -> 1.02-1.13x, its centre 1.12-1.36x -> 1.10-1.48x, car paint
-/// 2-4% up; a constant 0.5 had lost at grazing (the coffee machine's G 0.88x -> 0.49x) and
-/// over thin or clear gaps (pbrt's coated diffuse 1.68x -> 1.26x), where it does not apply.
-/// A function of the stack and the directions, so the roulette stays unbiased.
+/// up to twice that, by `1 + c^2`, `c = min(|cos wi|, |cos wo|)`. There light comes back over
+/// many vertices of small weight, and a shorter walk saves more time than it costs variance
+/// in the channels the medium absorbs; near grazing, where the coat traps light for many
+/// returns, not (the coffee machine's grazing G lost 7-10% to the factor 1 + c, 1.09 there).
+/// Measured on the bench against the random walk (0.25 -> this): the mug's left half in B
+/// 0.95-1.08x -> 0.99-1.11x, its centre up to 1.53x, car paint 2-4% up; a constant 0.5 had
+/// lost at grazing (the coffee machine's G 0.88x -> 0.49x) and over thin or clear gaps (pbrt's
+/// coated diffuse 1.68x -> 1.26x), where it does not apply. A function of the stack and the
+/// directions, so the roulette stays unbiased.
 fn roulette_survivor(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
     let depth: f32 = stack
         .slabs
@@ -146,7 +147,8 @@ fn roulette_survivor(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
         .map(|s| s.sigma_t.element_sum() / 3.0 * s.thickness)
         .sum();
     if depth >= DENSE_DEPTH {
-        ROULETTE_BELOW * (1.0 + wi.z.abs().min(wo.z.abs()))
+        let c = wi.z.abs().min(wo.z.abs());
+        ROULETTE_BELOW * (1.0 + c * c)
     } else {
         ROULETTE_BELOW
     }

@@ -784,28 +784,21 @@ impl Interface {
     /// A step of the next-event chain: given the direction `u` light leaves along (pointing away
     /// on its side), samples where it came from on the other side by refracting `u`.
     pub fn chain_step(&self, u: Vec3, r: [f32; 2]) -> Option<ChainStep> {
-        if self.stochastic() {
-            // A stochastic BSDF (normal map, multiple scattering): the interface's own walk
-            // draws the step and its weight gives the reverse value by reciprocity, as below.
-            // The exact sampler with the walk's estimate of the reverse value over the
-            // single-scattering density was heavy-tailed wherever several scatterings carry
-            // light that density misses: measured on the sweep's coat mapped at 30-85° tilt,
-            // 2-12x the efficiency, and 1.3-3x on coats with multiple scattering; `pdf` stays
-            // the exact sampler's density, the one the MIS weights compare.
-            let s = self.sample_transmission(u, r)?;
-            let (eta_u, eta_b) = self.etas(u);
-            let k = (eta_u / eta_b).powi(2) * u.z.abs() / s.dir.z.abs();
-            return Some(ChainStep {
-                dir: s.dir,
-                ratio: s.weight * k,
-                pdf: s.pdf,
-            });
-        }
-        let s = self.sample_transmission_exact(u, r)?;
+        // A stochastic BSDF (normal map, multiple scattering) steps by the interface's own
+        // walk. The exact sampler with the walk's estimate of the reverse value over the
+        // single-scattering density was heavy-tailed wherever several scatterings carry light
+        // that density misses: measured on the sweep's coat mapped at 30-85° tilt, 2-12x the
+        // efficiency, and 1.3-3x on coats with multiple scattering. `pdf` stays the exact
+        // sampler's density, the one the MIS weights compare.
+        let s = if self.stochastic() {
+            self.sample_transmission(u, r)?
+        } else {
+            self.sample_transmission_exact(u, r)?
+        };
         if !s.is_delta() {
-            // A closed-form BSDF: the reverse value from the sampler's own weight
-            // fc(u -> b) / p by reciprocity, f(b -> u) = f(u -> b) (eta_u / eta_b)^2 (saves
-            // an eval per link).
+            // The reverse value from the sampler's weight fc(u -> b) / p by reciprocity,
+            // f(b -> u) = f(u -> b) (eta_u / eta_b)^2 (an eval per link saved, and bounded
+            // where the walk's weight is).
             let (eta_u, eta_b) = self.etas(u);
             let k = (eta_u / eta_b).powi(2) * u.z.abs() / s.dir.z.abs();
             return Some(ChainStep {

@@ -272,26 +272,6 @@ fn anisotropy_keeps_its_orientation_under_a_nearly_flat_map() {
     }
 }
 
-/// Light traced entering along `wi` and connected towards `wo` (eval picks the order itself),
-/// the normal maps' walks seeded per path.
-fn traced(m: &LayeredMaterial, wi: [f32; 3], wo: [f32; 3], n: u64, seed: u64) -> (V3, V3) {
-    use layered::estimator::{unidirectional::light_path, PathStats};
-    use layered::stack::{self, Reduce, Stack};
-    let mut st = Stack::new();
-    stack::resolve_into(m, &point(), Reduce::All, &mut |_| {}, &mut st).expect("resolve");
-    let (wi, wo) = (
-        glam::Vec3::from(wi).normalize(),
-        glam::Vec3::from(wo).normalize(),
-    );
-    let s0 = stats::stream(seed);
-    par_mean(n, |i| {
-        st.seed(s0 ^ i.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        let mut rng = layered::rng::Sampler::new(s0.wrapping_add(i));
-        let f = light_path(&st, wi, wo, &mut rng, &mut PathStats::default());
-        [f.x as f64, f.y as f64, f.z as f64]
-    })
-}
-
 /// Eval chooses which direction light enters along by reciprocity, normal-mapped stacks
 /// included: traced either way, a mapped coat over a mapped metal, a coat over a mapped
 /// Lambertian and a mapped rough slab in transmission (f(wi -> wo) / eta(wo)^2 = f(wo -> wi) /
@@ -323,8 +303,8 @@ fn normal_mapped_stacks_are_reciprocal() {
         ("mapped base", coated, 400_000),
     ] {
         for (k, (a, b)) in reflection.iter().enumerate() {
-            let ab = traced(&m, *a, *b, n, 50 + k as u64);
-            let ba = traced(&m, *b, *a, n, 60 + k as u64);
+            let ab = par_light_path(&m, *a, *b, n, 50 + k as u64);
+            let ba = par_light_path(&m, *b, *a, n, 60 + k as u64);
             check_pair(
                 &format!("reciprocity, {name}, pair {k}"),
                 ab,
@@ -336,8 +316,8 @@ fn normal_mapped_stacks_are_reciprocal() {
     }
     // Exterior 1 above, 1.5 below: f(a -> b) / 2.25 = f(b -> a).
     let (a, b) = (dir(30.0, 10.0), [0.2, -0.3, -0.85]);
-    let (f, e) = traced(&slab, a, b, 1_800_000, 70);
-    let ba = traced(&slab, b, a, 1_800_000, 71);
+    let (f, e) = par_light_path(&slab, a, b, 1_800_000, 70);
+    let ba = par_light_path(&slab, b, a, 1_800_000, 71);
     let scaled = (f.map(|x| x / 2.25), e.map(|x| x / 2.25));
     check_pair("reciprocity, mapped slab", scaled, ba, K, AGAINST_ESTIMATOR);
 }

@@ -140,11 +140,8 @@ const DENSE_DEPTH: f32 = 0.5;
 /// coated diffuse 1.68x -> 1.26x), where it does not apply. A function of the stack and the
 /// directions, so the roulette stays unbiased.
 fn roulette_survivor(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
-    let depth: f32 = stack
-        .slabs
-        .iter()
-        .filter(|s| s.scatters)
-        .map(|s| s.sigma_t.element_sum() / 3.0 * s.thickness)
+    let depth: f32 = (0..=stack.n())
+        .map(|g| scattering_depth(stack, g, None))
         .sum();
     if depth >= DENSE_DEPTH {
         let c = wi.z.abs().min(wo.z.abs());

@@ -186,7 +186,8 @@ pub fn par_eval(m: &LayeredMaterial, wi: [f32; 3], wo: [f32; 3], n: u64, s0: u64
 
 /// As `par_eval`, but one path of the default estimator's light path with light entering along
 /// `wi` exactly (`eval` itself may trace from `wo` by reciprocity, which would make a
-/// reciprocity check compare an estimator with itself).
+/// reciprocity check compare an estimator with itself); the walks of stochastic interfaces
+/// (normal maps, multiple scattering) seeded per path.
 pub fn par_light_path(
     m: &LayeredMaterial,
     wi: [f32; 3],
@@ -204,6 +205,7 @@ pub fn par_light_path(
     );
     let s0 = stats::stream(s0);
     par_mean(n, |i| {
+        st.seed(s0 ^ i.wrapping_mul(0x9E37_79B9_7F4A_7C15));
         let mut rng = layered::rng::Sampler::new(s0.wrapping_add(i));
         let f = light_path(&st, wi, wo, &mut rng, &mut PathStats::default());
         [f.x as f64, f.y as f64, f.z as f64]

@@ -16,7 +16,7 @@
 // Version of the C ABI (the descriptor layout and the meaning of its fields), returned by
 // `layered_abi_version()`. A program compiled against this header should check that
 // `layered_abi_version() == LAYERED_ABI_VERSION` before calling anything else.
-#define LAYERED_ABI_VERSION 3
+#define LAYERED_ABI_VERSION 4
 
 // `LayeredMaterial::flags`: an opaque stack looks the same from below as from above (thin
 // shells). Without it an opaque stack is black from below. Transmissive stacks ignore it.
@@ -85,6 +85,9 @@ enum LayeredStatus
   LAYERED_STATUS_INVALID_ARGUMENT = 17,
   // An internal error was caught at the boundary (a bug: please report it).
   LAYERED_STATUS_INTERNAL = 18,
+  // A `LayeredBsdf` was queried before `layered_bsdf_resolve` succeeded on it (never
+  // resolved, or its last resolve failed).
+  LAYERED_STATUS_UNRESOLVED = 19,
 };
 #ifndef __cplusplus
 #if __STDC_VERSION__ >= 202311L
@@ -169,6 +172,11 @@ typedef enum LayeredPhase LayeredPhase;
 typedef uint32_t LayeredPhase;
 #endif // __STDC_VERSION__ >= 202311L
 #endif // __cplusplus
+
+// The stack at one point and, for a partially covered material, a copy of the material
+// (its variants are resolved from it at query time); a copy of a whole `LayeredMaterial`
+// (15 KB) per hit would cost more than the resolve saves, and the other stacks never read it.
+typedef struct LayeredBsdf LayeredBsdf;
 
 // Argument of the texture callback.
 typedef struct LayeredTextureQuery {
@@ -543,6 +551,88 @@ LayeredStatus layered_pdf_batch(const struct LayeredMaterial *material,
                                 float *out_pdf,
                                 uint32_t *row_status,
                                 struct LayeredError *error);
+
+// A new, unresolved `LayeredBsdf` (free it with `layered_bsdf_free`), or NULL if it could not
+// be made. Make one per thread (or per path vertex that must stay alive) and resolve it at
+// every hit: `layered_bsdf_resolve` reuses its memory, so a render allocates nothing per hit.
+struct LayeredBsdf *layered_bsdf_new(void);
+
+// Frees a `LayeredBsdf` made by `layered_bsdf_new`. NULL is ignored.
+//
+// # Safety
+// `bsdf` is NULL or came from `layered_bsdf_new` and was not freed before.
+void layered_bsdf_free(struct LayeredBsdf *bsdf);
+
+// Checks `material` (as `layered_validate`) and resolves it at `point` into `bsdf`: the
+// texture callback is called here, once per textured parameter, and not by the queries
+// (except for partial coverage, whose variants are resolved per query). `bsdf` keeps a copy of
+// the material, so the material itself may change or go away afterwards; the callback's
+// `texture_user` data must stay valid while `bsdf` is queried. `point` may be NULL (all zero).
+// On failure `bsdf` is left unresolved: its queries answer `LAYERED_STATUS_UNRESOLVED` until
+// a resolve succeeds. Not thread-safe on one `bsdf`; the queries on a resolved `bsdf` are.
+//
+// # Safety
+// `bsdf` is NULL or from `layered_bsdf_new`; `material` NULL or a valid `LayeredMaterial`;
+// `point` NULL or valid.
+LayeredStatus layered_bsdf_resolve(struct LayeredBsdf *bsdf,
+                                   const struct LayeredMaterial *material,
+                                   const struct LayeredShadingPoint *point);
+
+// `layered_eval` at the point `bsdf` was resolved at.
+//
+// # Safety
+// As `layered_bsdf_eval_ex`.
+LayeredStatus layered_bsdf_eval(const struct LayeredBsdf *bsdf,
+                                const float *wi,
+                                const float *wo,
+                                uint64_t seed,
+                                float *out_f);
+
+// `layered_eval_ex` at the point `bsdf` was resolved at: f(wi, wo) without the cosine, the
+// mean of `samples` paths, the same numbers as `layered_eval_ex` at the same seed.
+//
+// # Safety
+// `bsdf` is NULL or from `layered_bsdf_new`; `wi`, `wo` NULL or 3 floats; `out_f` NULL or 3
+// writable floats; `stats` NULL or writable.
+LayeredStatus layered_bsdf_eval_ex(const struct LayeredBsdf *bsdf,
+                                   const float *wi,
+                                   const float *wo,
+                                   uint64_t seed,
+                                   uint32_t samples,
+                                   float *out_f,
+                                   struct LayeredEvalStats *stats);
+
+// `layered_sample` at the point `bsdf` was resolved at.
+//
+// # Safety
+// As `layered_bsdf_sample_ex`.
+LayeredStatus layered_bsdf_sample(const struct LayeredBsdf *bsdf,
+                                  const float *wi,
+                                  uint64_t seed,
+                                  struct LayeredSample *out);
+
+// `layered_sample_ex` at the point `bsdf` was resolved at (`u`: NULL, or the caller's first
+// three uniforms, as there).
+//
+// # Safety
+// `bsdf` is NULL or from `layered_bsdf_new`; `wi`, `u` NULL or 3 floats; `out` NULL or
+// writable.
+LayeredStatus layered_bsdf_sample_ex(const struct LayeredBsdf *bsdf,
+                                     const float *wi,
+                                     uint64_t seed,
+                                     const float *u,
+                                     struct LayeredSample *out);
+
+// `layered_pdf` at the point `bsdf` was resolved at (`seed` accepted and ignored, as there).
+//
+// # Safety
+// `bsdf` is NULL or from `layered_bsdf_new`; `wi`, `wo` NULL or 3 floats; `out_pdf` NULL or
+// writable.
+LayeredStatus layered_bsdf_pdf(const struct LayeredBsdf *bsdf,
+                               const float *wi,
+                               const float *wo,
+                               uint64_t seed,
+                               float *out_pdf);
 
 #ifdef __cplusplus
 }  // extern "C"

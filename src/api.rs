@@ -24,11 +24,6 @@ pub fn direction(w: [f32; 3]) -> Result<Vec3, LayeredStatus> {
     Ok(v / v.length())
 }
 
-/// Whether `m`'s opaque stacks see light from below as if it came from above.
-fn two_sided(m: &LayeredMaterial) -> bool {
-    m.flags & LAYERED_FLAG_TWO_SIDED != 0
-}
-
 /// Resolves `m` at `p` into `stack`.
 fn resolve(
     m: &LayeredMaterial,
@@ -56,7 +51,8 @@ pub fn eval(
 }
 
 /// `eval` past its checks: unit directions, `stack` resolved from `m` (`samples` > 0). The
-/// batch calls share one resolved stack between rows when no texture can differ.
+/// batch calls share one resolved stack between rows when no texture can differ. Here and in
+/// the other `*_resolved` calls `m` is read only to resolve partial coverage's variants.
 pub fn eval_resolved(
     m: &LayeredMaterial,
     stack: &Stack,
@@ -66,7 +62,7 @@ pub fn eval_resolved(
     samples: u32,
 ) -> Result<([f32; 3], LayeredEvalStats), LayeredStatus> {
     let e = if stack.cover.single() {
-        eval_stack(m, stack, wi, wo, seed, samples)?
+        eval_stack(stack, wi, wo, seed, samples)?
     } else {
         eval_covered(m, stack, wi, wo, seed, samples)?
     };
@@ -105,7 +101,7 @@ fn eval_covered(
         variant(m, stack, v, &mut v_stack)?;
         // Each variant's paths and walks get their own streams.
         let vseed = crate::rng::mix64(seed ^ (v as u64 + 1).wrapping_mul(0x9E37_79B9));
-        let mut e = eval_stack(m, &v_stack, wi, wo, vseed, n)?;
+        let mut e = eval_stack(&v_stack, wi, wo, vseed, n)?;
         e.f = sanitize(e.f);
         tally.add_estimate(&e, n);
     }
@@ -134,14 +130,13 @@ fn variant(
 
 /// `eval` on one stack that is the whole BSDF (no partial coverage left).
 fn eval_stack(
-    m: &LayeredMaterial,
     stack: &Stack,
     wi: Vec3,
     wo: Vec3,
     seed: u64,
     samples: u32,
 ) -> Result<Estimate, LayeredStatus> {
-    estimator::eval_query(stack, two_sided(m), wi, wo, seed, samples).map_err(|e| e.status)
+    estimator::eval_query(stack, stack.two_sided, wi, wo, seed, samples).map_err(|e| e.status)
 }
 
 pub fn sample(
@@ -187,7 +182,7 @@ pub fn sample_resolved(
         &v_stack
     };
     let mut stats = PathStats::default();
-    let drawn = estimator::sample_query(stack, two_sided(m), wi, &mut rng, &mut stats);
+    let drawn = estimator::sample_query(stack, stack.two_sided, wi, &mut rng, &mut stats);
     let cap_hit = if stats.cap_hit {
         LAYERED_SAMPLE_CAP_HIT
     } else {
@@ -252,16 +247,16 @@ pub fn pdf_resolved(m: &LayeredMaterial, stack: &Stack, wi: Vec3, wo: Vec3) -> f
             let Ok(w) = variant(m, stack, v, &mut v_stack) else {
                 return 0.0;
             };
-            total += w * f64::from(pdf_stack(m, &v_stack, wi, wo));
+            total += w * f64::from(pdf_stack(&v_stack, wi, wo));
         }
         return finite_or_zero(total as f32);
     }
-    pdf_stack(m, stack, wi, wo)
+    pdf_stack(stack, wi, wo)
 }
 
 /// `pdf` on one stack that is the whole BSDF.
-fn pdf_stack(m: &LayeredMaterial, stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
-    finite_or_zero(estimator::pdf_query(stack, two_sided(m), wi, wo))
+fn pdf_stack(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
+    finite_or_zero(estimator::pdf_query(stack, stack.two_sided, wi, wo))
 }
 
 /// A density that underflowed or overflowed (degenerate but legal IORs) becomes 0.

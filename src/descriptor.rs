@@ -14,7 +14,7 @@ pub const LAYERED_NO_TEXTURE: i32 = 0;
 /// Version of the C ABI (the descriptor layout and the meaning of its fields), returned by
 /// `layered_abi_version()`. A program compiled against this header should check that
 /// `layered_abi_version() == LAYERED_ABI_VERSION` before calling anything else.
-pub const LAYERED_ABI_VERSION: u32 = 3;
+pub const LAYERED_ABI_VERSION: u32 = 4;
 
 /// Kind of one entry of the stack (`LayeredLayer::kind`).
 #[repr(u32)]

@@ -15,7 +15,9 @@ use crate::rng::Sampler;
 use crate::status::{Error, LayeredStatus};
 
 mod batch;
+mod bsdf;
 pub use batch::*;
+pub use bsdf::*;
 
 /// The one panic boundary: runs `body` and answers `LAYERED_STATUS_OK`, the status of its
 /// error, or `LAYERED_STATUS_INTERNAL` for a panic, so that no unwind ever crosses the boundary.
@@ -78,6 +80,22 @@ unsafe fn material<'a>(p: *const LayeredMaterial) -> Result<&'a LayeredMaterial,
         return Err(LayeredStatus::StructSize);
     }
     Ok(&*p)
+}
+
+/// The numbers of a sample call: `seed`'s stream, served after the caller's uniforms `u` (NULL:
+/// none; else 3 numbers in [0, 1], 1 taken as the largest float below 1).
+unsafe fn sampler(seed: u64, u: *const f32) -> Result<Sampler, LayeredStatus> {
+    if u.is_null() {
+        return Ok(Sampler::new(seed));
+    }
+    let u = read_vec3(u)?;
+    if !u.iter().all(|x| (0.0..=1.0).contains(x)) {
+        return Err(LayeredStatus::InvalidArgument);
+    }
+    Ok(Sampler::with_prefix(
+        seed,
+        u.map(|x| x.min(ONE_MINUS_EPSILON)),
+    ))
 }
 
 unsafe fn point_or_default(p: *const LayeredShadingPoint) -> LayeredShadingPoint {
@@ -282,15 +300,7 @@ pub unsafe extern "C" fn layered_sample_ex(
         let wi = read_vec3(wi)?;
         let out = non_null(out)?;
         let m = self::material(material)?;
-        let rng = if u.is_null() {
-            Sampler::new(seed)
-        } else {
-            let u = read_vec3(u)?;
-            if !u.iter().all(|x| (0.0..=1.0).contains(x)) {
-                return Err(LayeredStatus::InvalidArgument);
-            }
-            Sampler::with_prefix(seed, u.map(|x| x.min(ONE_MINUS_EPSILON)))
-        };
+        let rng = sampler(seed, u)?;
         out.write(api::sample_with(m, &point_or_default(point), wi, rng)?);
         Ok(())
     })

@@ -3,7 +3,8 @@
 //! call, after Gamboa, Gruson and Nowrouzezahrai, "An Efficient Transport Estimator for Complex
 //! Layered Materials" (EG 2020).
 //!
-//! Data flows one way: `ffi` (C ABI) -> `api` -> `stack` (resolved layers at one shading point)
+//! Data flows one way: `ffi` (C ABI) -> `api` (or `bsdf`, a stack resolved once for many
+//! queries) -> `stack` (resolved layers at one shading point)
 //! -> `estimator` -> the BSDF pieces (`microfacet`, `fresnel`, `interface`, `medium`, `sggx`).
 
 // `!(x > 0.0)` is deliberate throughout: it is true for NaN, which must be rejected too.
@@ -11,6 +12,7 @@
 
 pub mod api;
 pub mod batch;
+pub mod bsdf;
 pub mod coverage;
 pub mod descriptor;
 pub mod estimator;

@@ -50,6 +50,8 @@ pub struct Stack {
     /// Whether a single-interface stack may be evaluated in closed form (an exact reduction).
     pub closed_form: bool,
     pub estimator: LayeredEstimator,
+    /// `LAYERED_FLAG_TWO_SIDED`: an opaque stack sees light from below as if it came from above.
+    pub two_sided: bool,
     /// The material's partial coverages at this point (empty: the stack is the whole BSDF;
     /// otherwise it is the variant with every partial layer present, see `coverage.rs`).
     pub cover: Cover,
@@ -366,6 +368,7 @@ impl Stack {
             exterior_ior: 1.0,
             closed_form: true,
             estimator: LayeredEstimator::Unidirectional,
+            two_sided: false,
             cover: Cover::default(),
             point: LayeredShadingPoint::default(),
         }
@@ -443,6 +446,7 @@ pub fn resolve_variant(
     s.exterior_ior = m.exterior_ior;
     s.closed_form = reduce == Reduce::All;
     s.estimator = LayeredEstimator::from_u32(m.estimator).ok_or(LayeredStatus::InvalidEstimator)?;
+    s.two_sided = m.flags & LAYERED_FLAG_TWO_SIDED != 0;
     let mut gap = Gap::default();
     let mut eta = m.exterior_ior;
     let layers = &m.layers[..m.num_layers as usize];

@@ -42,10 +42,13 @@ pub enum LayeredStatus {
     InvalidArgument = 17,
     /// An internal error was caught at the boundary (a bug: please report it).
     Internal = 18,
+    /// A `LayeredBsdf` was queried before `layered_bsdf_resolve` succeeded on it (never
+    /// resolved, or its last resolve failed).
+    Unresolved = 19,
 }
 
 impl LayeredStatus {
-    pub(crate) const ALL: [LayeredStatus; 19] = [
+    pub(crate) const ALL: [LayeredStatus; 20] = [
         Self::Ok,
         Self::NullPointer,
         Self::StructSize,
@@ -65,6 +68,7 @@ impl LayeredStatus {
         Self::BufferTooSmall,
         Self::InvalidArgument,
         Self::Internal,
+        Self::Unresolved,
     ];
 
     /// Static, NUL-terminated description.
@@ -91,6 +95,9 @@ impl LayeredStatus {
             Self::BufferTooSmall => c"an output buffer is too small",
             Self::InvalidArgument => c"an argument is out of range",
             Self::Internal => c"internal error caught at the API boundary",
+            Self::Unresolved => {
+                c"the LayeredBsdf is not resolved (no successful layered_bsdf_resolve)"
+            }
         }
     }
 

@@ -360,6 +360,15 @@ fn check_smoke(lines: &HashMap<String, Vec<Vec<String>>>) {
     );
     assert_eq!(e, [-7.0; 3], "eval wrote its output on error");
 
+    // The resolved handle: unresolved at first, then the one-shot calls' numbers exactly.
+    let unresolved = (LayeredStatus::Unresolved as u32).to_string();
+    assert_eq!(one(lines, "bsdf_unresolved"), [unresolved]);
+    for key in ["eval", "sample", "sample_ex", "pdf"] {
+        let bsdf = many(lines, &format!("bsdf_{key}"));
+        assert_eq!(bsdf.len(), 16, "bsdf_{key}");
+        assert_eq!(bsdf, many(lines, key), "bsdf_{key} differs from {key}");
+    }
+
     // eval / sample / pdf per seed: finite, non-negative, equal to the Rust calls.
     let m = two_layers();
     let p = point();

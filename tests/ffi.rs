@@ -240,10 +240,13 @@ fn assert_calls_ok(m: &LayeredMaterial, p: Option<&LayeredShadingPoint>, what: &
 // ---------------------------------------------------------------------------------------------
 // Small entry points
 
+/// The highest status code.
+const LAST: u32 = S::Unresolved as u32;
+
 #[test]
 fn status_str_names_every_code() {
     let mut names = BTreeSet::new();
-    for code in 0..=S::Internal as u32 {
+    for code in 0..=LAST {
         let p = layered_status_str(code);
         assert!(!p.is_null(), "code {code}");
         let s = unsafe { CStr::from_ptr(p) }.to_str().unwrap();
@@ -253,7 +256,7 @@ fn status_str_names_every_code() {
             "code {code}: {s:?} names two codes"
         );
     }
-    for code in [S::Internal as u32 + 1, 100, 0x8000_0000, u32::MAX] {
+    for code in [LAST + 1, 100, 0x8000_0000, u32::MAX] {
         let p = layered_status_str(code);
         assert!(!p.is_null(), "code {code}");
         let s = unsafe { CStr::from_ptr(p) }.to_str().unwrap();
@@ -263,10 +266,7 @@ fn status_str_names_every_code() {
             "unknown code {code} named like a known one: {s:?}"
         );
     }
-    assert_eq!(
-        layered_status_str(S::Internal as u32 + 1),
-        layered_status_str(u32::MAX)
-    );
+    assert_eq!(layered_status_str(LAST + 1), layered_status_str(u32::MAX));
 }
 
 #[test]
@@ -1943,7 +1943,11 @@ fn every_status_code_is_reachable() {
         )
     });
     note(eval_ex(&ok, None, WI, WO, 0, 0).0);
-    let all: BTreeSet<u32> = (0..S::Internal as u32).collect();
+    let bsdf = layered_bsdf_new();
+    let mut f = [0.0f32; 3];
+    note(unsafe { layered_bsdf_eval(bsdf, WI.as_ptr(), WO.as_ptr(), 0, f.as_mut_ptr()) });
+    unsafe { layered_bsdf_free(bsdf) };
+    let all: BTreeSet<u32> = (0..=LAST).filter(|&c| c != S::Internal as u32).collect();
     assert_eq!(seen, all, "codes provoked");
 }
 

@@ -1,5 +1,6 @@
 //! The hot calls (`layered_eval`, `layered_eval_ex`, `layered_sample`, `layered_sample_ex`,
-//! `layered_pdf`) never allocate: a counting global allocator (wrapping `System`, counting per
+//! `layered_pdf`, and `layered_bsdf_resolve` with the queries of the resolved handle) never
+//! allocate: a counting global allocator (wrapping `System`, counting per
 //! thread) sees zero allocations and frees during thousands of calls on every kind of stack,
 //! after a warm-up.
 
@@ -120,6 +121,10 @@ fn materials() -> Vec<LayeredMaterial> {
     v
 }
 
+thread_local! {
+    static BSDF: *mut layered::bsdf::LayeredBsdf = layered_bsdf_new();
+}
+
 /// Runs every hot call over seeds and direction pairs; returns a checksum so nothing is
 /// optimised away.
 fn calls(ms: &[LayeredMaterial], seeds: std::ops::Range<u64>, samples: u32) -> u32 {
@@ -130,7 +135,10 @@ fn calls(ms: &[LayeredMaterial], seeds: std::ops::Range<u64>, samples: u32) -> u
     ];
     let mut acc = 0u32;
     let p = LayeredShadingPoint::default();
+    // Made outside the counted calls, as a renderer makes one per thread.
+    let bsdf = BSDF.with(|b| *b);
     for m in ms {
+        acc ^= unsafe { layered_bsdf_resolve(bsdf, m, &p) } as u32;
         for seed in seeds.clone() {
             for (wi, wo) in dirs {
                 unsafe {
@@ -155,6 +163,13 @@ fn calls(ms: &[LayeredMaterial], seeds: std::ops::Range<u64>, samples: u32) -> u
                     let mut pd = 0.0;
                     acc ^= layered_pdf(m, &p, wi.as_ptr(), wo.as_ptr(), seed, &mut pd) as u32;
                     acc ^= f[0].to_bits() ^ s.weight[1].to_bits() ^ pd.to_bits();
+                    // The same queries on the resolved handle.
+                    acc ^= layered_bsdf_eval(bsdf, wi.as_ptr(), wo.as_ptr(), seed, f.as_mut_ptr())
+                        as u32;
+                    acc ^=
+                        layered_bsdf_sample_ex(bsdf, wi.as_ptr(), seed, u.as_ptr(), &mut s) as u32;
+                    acc ^= layered_bsdf_pdf(bsdf, wi.as_ptr(), wo.as_ptr(), seed, &mut pd) as u32;
+                    acc ^= f[1].to_bits() ^ s.weight[2].to_bits() ^ pd.to_bits();
                 }
             }
         }
@@ -181,7 +196,7 @@ fn hot_calls_do_not_allocate() {
         n,
         0,
         "{n} allocations during {} hot calls",
-        ms.len() * 256 * 3 * 5
+        ms.len() * (1 + 256 * 3 * 8)
     );
     assert!(
         count() > 0 || cfg!(miri),

@@ -214,38 +214,40 @@ static vec3 cosine_sample(float u1, float u2) {
     return v3(r * cosf(phi), r * sinf(phi), sqrtf(fmaxf(0.0f, 1.0f - u1)));
 }
 
+/* The queries below go to `lb`, the hit's material resolved once at the hit (textures looked up
+ * and the descriptor checked once for the three of them). */
+
 /* f(wi, wo) without the cosine. */
-static vec3 bsdf_eval(Job *j, const Hit *h, const LayeredShadingPoint *sp, vec3 wi, vec3 wo,
-                      uint64_t seed) {
+static vec3 bsdf_eval(Job *j, const Hit *h, const LayeredShadingPoint *sp, const LayeredBsdf *lb,
+                      vec3 wi, vec3 wo, uint64_t seed) {
     if (j->o->lambert) {
         if (wi.z <= 0 || wo.z <= 0) return v3(0, 0, 0);
         return vscale(lambert_albedo(j, h, sp), 1.0f / PI_F);
     }
     float a[3] = {wi.x, wi.y, wi.z}, b[3] = {wo.x, wo.y, wo.z}, f[3] = {0, 0, 0};
-    LayeredStatus st = layered_eval(&h->m->layered, sp, a, b, seed, f);
+    LayeredStatus st = layered_bsdf_eval(lb, a, b, seed, f);
     if (st != LAYERED_STATUS_OK) {
-        lib_error(j, st, "layered_eval");
+        lib_error(j, st, "layered_bsdf_eval");
         return v3(0, 0, 0);
     }
     return v3(f[0], f[1], f[2]);
 }
 
 /* Density of sampling `wo` from `wi` (solid angle), for the MIS weights. */
-static float bsdf_pdf(Job *j, const Hit *h, const LayeredShadingPoint *sp, vec3 wi, vec3 wo,
-                      uint64_t seed) {
+static float bsdf_pdf(Job *j, const LayeredBsdf *lb, vec3 wi, vec3 wo, uint64_t seed) {
     if (j->o->lambert) return wo.z > 0 && wi.z > 0 ? wo.z / PI_F : 0.0f;
     float a[3] = {wi.x, wi.y, wi.z}, b[3] = {wo.x, wo.y, wo.z}, pdf = 0.0f;
-    LayeredStatus st = layered_pdf(&h->m->layered, sp, a, b, seed, &pdf);
+    LayeredStatus st = layered_bsdf_pdf(lb, a, b, seed, &pdf);
     if (st != LAYERED_STATUS_OK) {
-        lib_error(j, st, "layered_pdf");
+        lib_error(j, st, "layered_bsdf_pdf");
         return 0.0f;
     }
     return pdf;
 }
 
 /* Samples a direction from `wi`; 0 when there is none (absorbed). */
-static int bsdf_sample(Job *j, const Hit *h, const LayeredShadingPoint *sp, vec3 wi, Rng *rng,
-                       vec3 *wo, vec3 *weight, float *pdf) {
+static int bsdf_sample(Job *j, const Hit *h, const LayeredShadingPoint *sp, const LayeredBsdf *lb,
+                       vec3 wi, Rng *rng, vec3 *wo, vec3 *weight, float *pdf) {
     if (j->o->lambert) {
         float u1 = rng_float(rng), u2 = rng_float(rng);
         *wo = cosine_sample(u1, u2);
@@ -256,9 +258,9 @@ static int bsdf_sample(Job *j, const Hit *h, const LayeredShadingPoint *sp, vec3
     float a[3] = {wi.x, wi.y, wi.z};
     LayeredSample smp;
     memset(&smp, 0, sizeof smp);
-    LayeredStatus st = layered_sample(&h->m->layered, sp, a, rng_u64(rng), &smp);
+    LayeredStatus st = layered_bsdf_sample(lb, a, rng_u64(rng), &smp);
     if (st != LAYERED_STATUS_OK) {
-        lib_error(j, st, "layered_sample");
+        lib_error(j, st, "layered_bsdf_sample");
         return 0;
     }
     if (smp.flags == 0) return 0;
@@ -283,7 +285,7 @@ static vec3 offset(const Job *j, const Hit *h, vec3 dir) {
     return vadd(h->p, vscale(h->ng, vdot(dir, h->ng) > 0 ? e : -e));
 }
 
-static vec3 trace(Job *j, vec3 org, vec3 dir, Rng *rng) {
+static vec3 trace(Job *j, LayeredBsdf *lb, vec3 org, vec3 dir, Rng *rng) {
     const Scene *s = j->s;
     vec3 L = v3(0, 0, 0), beta = v3(1, 1, 1);
     float prev_pdf = 0.0f;
@@ -317,6 +319,14 @@ static vec3 trace(Job *j, vec3 org, vec3 dir, Rng *rng) {
         if (depth >= j->o->max_depth) break;
 
         LayeredShadingPoint sp = shading_point(&h);
+        if (!j->o->lambert) {
+            LayeredStatus st = layered_bsdf_resolve(lb, &h.m->layered, &sp);
+            if (st != LAYERED_STATUS_OK) {
+                /* shaded black: no light reflected, the path ends */
+                lib_error(j, st, "layered_bsdf_resolve");
+                break;
+            }
+        }
         vec3 wo_w = vscale(dir, -1.0f);
         vec3 wo = to_local(&h, wo_w);
 
@@ -361,10 +371,10 @@ static vec3 trace(Job *j, vec3 org, vec3 dir, Rng *rng) {
             vec3 wl = to_local(&h, wl_w);
             if (pl > 0.0f && wl.z > 0.0f && vdot(wl_w, h.ng) > 0.0f &&
                 !occluded(j, offset(j, &h, wl_w), wl_w, maxt)) {
-                vec3 f = bsdf_eval(j, &h, &sp, wl, wo, seed_eval);
+                vec3 f = bsdf_eval(j, &h, &sp, lb, wl, wo, seed_eval);
                 if (f.x != 0.0f || f.y != 0.0f || f.z != 0.0f) {
                     /* density of the BSDF sampler for this direction, sampling from the view */
-                    float pb = bsdf_pdf(j, &h, &sp, wo, wl, seed_pdf);
+                    float pb = bsdf_pdf(j, lb, wo, wl, seed_pdf);
                     float w = power_heuristic(pl, pb);
                     L = vadd(L, vscale(vmul(vmul(beta, f), Le), wl.z / pl * w));
                 }
@@ -374,7 +384,7 @@ static vec3 trace(Job *j, vec3 org, vec3 dir, Rng *rng) {
         /* BSDF sampling: continue the path. */
         vec3 nwo, weight;
         float pdf;
-        if (!bsdf_sample(j, &h, &sp, wo, rng, &nwo, &weight, &pdf)) break;
+        if (!bsdf_sample(j, &h, &sp, lb, wo, rng, &nwo, &weight, &pdf)) break;
         vec3 nd = vnorm(to_world(&h, nwo));
         /* A direction on the other side of the geometry than the shading frame says: drop it. */
         if ((nwo.z > 0.0f) != (vdot(nd, h.ng) > 0.0f)) break;
@@ -399,6 +409,10 @@ static void *worker(void *arg) {
     Job *j = arg;
     const Options *o = j->o;
     float aspect = (float)o->width / (float)o->height;
+    /* This thread's shading state, resolved at every hit. NULL (out of memory) fails every
+     * resolve, which is counted and shaded black like any failed call. */
+    LayeredBsdf *lb = o->lambert ? NULL : layered_bsdf_new();
+    if (!o->lambert && !lb) lib_error(j, LAYERED_STATUS_INTERNAL, "layered_bsdf_new");
     for (;;) {
         int y = atomic_fetch_add(&j->next_row, 1);
         if (y >= o->height) break;
@@ -411,7 +425,7 @@ static void *worker(void *arg) {
                 float px = (2.0f * ((float)x + jx) / (float)o->width - 1.0f) * j->tan_half * aspect;
                 float py = (1.0f - 2.0f * ((float)y + jy) / (float)o->height) * j->tan_half;
                 vec3 dir = vnorm(vadd(j->cam_fwd, vadd(vscale(j->cam_right, px), vscale(j->cam_up, py))));
-                vec3 L = trace(j, o->cam_pos, dir, &rng);
+                vec3 L = trace(j, lb, o->cam_pos, dir, &rng);
                 if (!vfinite(L)) {
                     atomic_fetch_add(&j->nonfinite, 1);
                     continue;
@@ -428,6 +442,7 @@ static void *worker(void *arg) {
             pthread_mutex_unlock(&j->mu);
         }
     }
+    layered_bsdf_free(lb);
     return NULL;
 }
 

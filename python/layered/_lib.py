@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 # The library release this package is written against (major, minor).
-ABI = (0, 3)
+ABI = (0, 4)
 
 _NAMES = {"linux": "liblayered.so", "darwin": "liblayered.dylib", "win32": "layered.dll"}
 LIB_NAME = _NAMES.get(sys.platform, "liblayered.so")
@@ -21,7 +21,7 @@ STATUS_NAMES = (
     "OK", "NULL_POINTER", "STRUCT_SIZE", "NO_LAYERS", "TOO_MANY_LAYERS", "INVALID_KIND",
     "INVALID_VALUE", "INVALID_LAYOUT", "INVALID_ESTIMATOR", "UNSUPPORTED", "INVALID_DIRECTION",
     "TEXTURE_MISSING", "TEXTURE_VALUE", "JSON_SYNTAX", "JSON_SCHEMA", "JSON_UNKNOWN_MATERIAL",
-    "BUFFER_TOO_SMALL", "INVALID_ARGUMENT", "INTERNAL",
+    "BUFFER_TOO_SMALL", "INVALID_ARGUMENT", "INTERNAL", "UNRESOLVED",
 )
 
 # LayeredEstimator.

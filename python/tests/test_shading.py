@@ -14,7 +14,8 @@ from conftest import coated_diffuse, hemisphere
 def test_the_installed_package_is_tested():
     # Not the source folder: the package pip installed, with its library inside.
     assert "site-packages" in layered.__file__
-    assert layered.LIB_PATH.exists() and layered.library_version()[:2] == (0, 3)
+    minor = tuple(int(x) for x in layered.__version__.split(".")[:2])
+    assert layered.LIB_PATH.exists() and layered.library_version()[:2] == minor
 
 
 def test_shapes_and_broadcasting(materials):

@@ -144,6 +144,41 @@ int main(void) {
     }
 
     {
+        /* The same queries on the material resolved once: the same numbers. */
+        LayeredBsdf *bsdf = layered_bsdf_new();
+        float f[3] = {-1.0f, -1.0f, -1.0f};
+        expect(bsdf != NULL, "bsdf_new");
+        status = (unsigned)layered_bsdf_eval(bsdf, wi, wo, 0, f);
+        printf("bsdf_unresolved %u\n", status);
+        status = (unsigned)layered_bsdf_resolve(bsdf, &m, &point);
+        expect(status == LAYERED_STATUS_OK, "bsdf_resolve");
+        for (seed = 0; seed < NUM_SEEDS; seed++) {
+            const float u[3] = {0.0625f * (float)seed, 0.5f, 0.75f};
+            float pdf = -1.0f;
+            LayeredSample s;
+            status = (unsigned)layered_bsdf_eval(bsdf, wi, wo, seed, f);
+            expect(status == LAYERED_STATUS_OK, "bsdf_eval");
+            printf("bsdf_eval %u %.9g %.9g %.9g\n", (unsigned)seed, f[0], f[1], f[2]);
+            memset(&s, 0, sizeof s);
+            status = (unsigned)layered_bsdf_sample(bsdf, wi, seed, &s);
+            expect(status == LAYERED_STATUS_OK, "bsdf_sample");
+            printf("bsdf_sample %u %.9g %.9g %.9g %.9g %.9g %.9g %.9g %u\n", (unsigned)seed,
+                   s.wo[0], s.wo[1], s.wo[2], s.weight[0], s.weight[1], s.weight[2], s.pdf,
+                   (unsigned)s.flags);
+            memset(&s, 0, sizeof s);
+            status = (unsigned)layered_bsdf_sample_ex(bsdf, wi, seed, u, &s);
+            expect(status == LAYERED_STATUS_OK, "bsdf_sample_ex");
+            printf("bsdf_sample_ex %u %.9g %.9g %.9g %.9g %.9g %.9g %.9g %u\n", (unsigned)seed,
+                   s.wo[0], s.wo[1], s.wo[2], s.weight[0], s.weight[1], s.weight[2], s.pdf,
+                   (unsigned)s.flags);
+            status = (unsigned)layered_bsdf_pdf(bsdf, wi, wo, seed, &pdf);
+            expect(status == LAYERED_STATUS_OK, "bsdf_pdf");
+            printf("bsdf_pdf %u %.9g\n", (unsigned)seed, pdf);
+        }
+        layered_bsdf_free(bsdf);
+    }
+
+    {
         float f[3] = {-1.0f, -1.0f, -1.0f};
         memset(&stats, 0, sizeof stats);
         status = (unsigned)layered_eval_ex(&m, NULL, wi, wo, 42, 4096, f, &stats);

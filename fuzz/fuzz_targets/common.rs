@@ -281,6 +281,8 @@ pub fn check_calls(
         );
     }
 
+    check_bsdf(m, point, wi, wo, seed, expected, texture_may_fail);
+
     // pdf
     let (st, pd) = pdf(m, point, wi, wo, seed);
     accept(st, want(pair_ok), "pdf");
@@ -294,6 +296,68 @@ pub fn check_calls(
             pd.to_bits(),
             SENTINEL.to_bits(),
             "pdf wrote its output on error"
+        );
+    }
+}
+
+/// The material resolved once (`LayeredBsdf`): the resolve answers the validation's status,
+/// and then every query answers exactly what its one-shot call answers; after a failed
+/// resolve the queries answer `UNRESOLVED` (or a bad direction's status) and write nothing.
+fn check_bsdf(
+    m: &LayeredMaterial,
+    point: Option<&LayeredShadingPoint>,
+    wi: [f32; 3],
+    wo: [f32; 3],
+    seed: u64,
+    expected: S,
+    texture_may_fail: bool,
+) {
+    let b = layered_bsdf_new();
+    assert!(!b.is_null(), "layered_bsdf_new");
+    let st = unsafe { layered_bsdf_resolve(b, m, point_ptr(point)) };
+    let ok = st == expected || (expected == S::Ok && texture_may_fail && st == S::TextureValue);
+    assert!(ok, "bsdf_resolve: status {st:?}, expected {expected:?}");
+    let mut f = [SENTINEL; 3];
+    let se = unsafe { layered_bsdf_eval(b, wi.as_ptr(), wo.as_ptr(), seed, f.as_mut_ptr()) };
+    let mut s = sentinel_sample();
+    let ss = unsafe { layered_bsdf_sample(b, wi.as_ptr(), seed, &mut s) };
+    let mut pd = SENTINEL;
+    let sp = unsafe { layered_bsdf_pdf(b, wi.as_ptr(), wo.as_ptr(), seed, &mut pd) };
+    unsafe { layered_bsdf_free(b) };
+    if st == S::Ok {
+        let (st1, f1) = eval(m, point, wi, wo, seed);
+        assert_eq!(
+            (se, bits(&f)),
+            (st1, bits(&f1)),
+            "bsdf_eval differs from eval"
+        );
+        let (st1, s1) = sample(m, point, wi, seed);
+        assert_eq!(
+            (ss, sample_bits(&s)),
+            (st1, sample_bits(&s1)),
+            "bsdf_sample differs from sample"
+        );
+        let (st1, p1) = pdf(m, point, wi, wo, seed);
+        assert_eq!(
+            (sp, pd.to_bits()),
+            (st1, p1.to_bits()),
+            "bsdf_pdf differs from pdf"
+        );
+    } else {
+        for (st, what) in [(se, "eval"), (ss, "sample"), (sp, "pdf")] {
+            let named = st == S::Unresolved || st == S::InvalidDirection;
+            assert!(named, "bsdf_{what} after a failed resolve: {st:?}");
+        }
+        assert_eq!(bits(&f), bits(&[SENTINEL; 3]), "bsdf_eval wrote f on error");
+        assert_eq!(
+            sample_bits(&s),
+            sample_bits(&sentinel_sample()),
+            "bsdf_sample wrote"
+        );
+        assert_eq!(
+            pd.to_bits(),
+            SENTINEL.to_bits(),
+            "bsdf_pdf wrote its output on error"
         );
     }
 }

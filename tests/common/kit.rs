@@ -115,7 +115,7 @@ pub fn assert_finite_nonneg(v: &[f32], what: &str) {
 // ---------------------------------------------------------------------------------------------
 // The C entry points with sentinel-filled outputs
 
-fn point_ptr(p: Option<&LayeredShadingPoint>) -> *const LayeredShadingPoint {
+pub fn point_ptr(p: Option<&LayeredShadingPoint>) -> *const LayeredShadingPoint {
     p.map_or(null(), |p| p as *const _)
 }
 

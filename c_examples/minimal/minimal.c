@@ -6,6 +6,7 @@
  *   layered_eval    what is the BSDF value f(wi, wo)?                (light sampling)
  *   layered_sample  pick an outgoing direction, and its weight f|cos|/p (BSDF sampling)
  *   layered_pdf     what is the density of sampling wo from wi?       (MIS weights)
+ * and, for a renderer, the same three on a material resolved once per hit (LayeredBsdf).
  *
  * Build and run (after `cargo build --release` at the repository root):
  *
@@ -112,5 +113,18 @@ int main(void) {
     const float below[3] = {0.0f, 0.0f, -1.0f};
     if (check(layered_eval(&mat, NULL, wi, below, 5, f), "layered_eval")) return 1;
     printf("eval   back side          = (%.4f, %.4f, %.4f)\n", f[0], f[1], f[2]);
-    return 0;
+
+    /* In a renderer: each call above checks the material and resolves it (its textures) at the
+     * point again. A LayeredBsdf does that once per hit; its queries give the same numbers.
+     * Make one per thread and resolve it at every hit. */
+    LayeredBsdf *bsdf = layered_bsdf_new();
+    if (!bsdf) return 1;
+    int failed = check(layered_bsdf_resolve(bsdf, &mat, NULL), "layered_bsdf_resolve") ||
+                 check(layered_bsdf_eval(bsdf, wi, wo, 1, f), "layered_bsdf_eval") ||
+                 check(layered_bsdf_pdf(bsdf, wi, wo, 4, &pdf), "layered_bsdf_pdf");
+    if (!failed)
+        printf("bsdf   f(wi, wo), p(wo|wi) = (%.4f, %.4f, %.4f), %.4f  [resolved once: as above]\n",
+               f[0], f[1], f[2], pdf);
+    layered_bsdf_free(bsdf);
+    return failed;
 }

@@ -280,7 +280,7 @@ pub unsafe extern "C" fn layered_sample(
 /// first three numbers the walk uses. When the top layer is an interface (the usual stack),
 /// `u[0], u[1]` choose the first scattered direction (its microfacet normal, or the
 /// cosine-weighted direction of a diffuse top) and `u[2]` its lobe (reflection or refraction,
-/// by Fresnel); stratifying them over a pixel's samples lowers the variance of the mean
+/// by the Fresnel factor and what the layers below bring back); stratifying them over a pixel's samples lowers the variance of the mean
 /// weight. For a fixed `seed`, the numbers after `u` do not depend on `u`, so use a different
 /// `seed` per sample as with `layered_sample`. A number outside [0, 1] or NaN gives
 /// `LAYERED_STATUS_INVALID_ARGUMENT`.

@@ -17,6 +17,18 @@ pub fn dielectric(cos_i: f32, eta: f32) -> f32 {
     0.5 * (rs * rs + rp * rp)
 }
 
+/// Hemispherical reflectance of a dielectric interface for diffuse light arriving from the
+/// side of lower IOR (`eta` = the other side's IOR over this side's, > 1) reversed: light inside
+/// a medium of relative IOR `eta`, most of it turned back by total internal reflection. The
+/// polynomial fit of Egan and Hilgeman (1973) as used by Jensen et al. 2001 (0.6 at 1.5); for
+/// `eta <= 1` the normal-incidence reflectance. A crude estimate, for choosing strategies.
+pub fn diffuse_internal(eta: f32) -> f32 {
+    if eta <= 1.0 {
+        return dielectric(1.0, eta);
+    }
+    (-1.440 / (eta * eta) + 0.710 / eta + 0.668 + 0.0636 * eta).clamp(0.0, 1.0)
+}
+
 /// Conductor Fresnel reflectance for complex relative IOR `eta + i k` (per channel).
 #[inline]
 pub fn conductor(cos_i: f32, eta: Rgb, k: Rgb) -> Rgb {

@@ -150,6 +150,20 @@ impl Interface {
         }
     }
 
+    /// Reflectance and transmittance at normal incidence (the same from either side; a diffuse
+    /// interface: its albedo), ignoring roughness and films: a crude estimate for choosing
+    /// strategies (`Stack::entry_albedo`).
+    pub fn normal_rt(&self) -> (Rgb, Rgb) {
+        match self.kind {
+            Kind::Dielectric => {
+                let r = fresnel::dielectric(1.0, self.eta_below / self.eta_above);
+                (Rgb::splat(r), Rgb::splat(1.0 - r))
+            }
+            Kind::Conductor { eta, k } => (fresnel::conductor(1.0, eta, k), Rgb::ZERO),
+            Kind::Diffuse { albedo } => (albedo, Rgb::ZERO),
+        }
+    }
+
     /// Projected BSDF fc(a -> b) = f(a -> b) |cos b| (non-delta part). With multiple
     /// scattering this is an unbiased estimate (each call draws a fresh walk).
     pub fn eval(&self, a: Vec3, b: Vec3) -> Rgb {
@@ -408,6 +422,36 @@ impl Interface {
         self.sample_with(a, u, true)
     }
 
+    /// As `sample`, for light entering a stack through this interface (its top) from outside,
+    /// over layers whose albedo is estimated at `below` (`Stack::entry_albedo`): a plain
+    /// dielectric reflects with probability `entry_reflection(F, below)` instead of F, the
+    /// weights divided by that probability, so the sample stays unbiased whatever the
+    /// estimate. Under a dark stack most of what a sample brings back is the top's own
+    /// reflection, which F alone samples rarely (car paint's R: 4% of the samples, weight
+    /// variance 18). Multiple scattering and normal maps keep their own samplers.
+    pub fn sample_entry(&self, a: Vec3, u: [f32; 3], below: f32) -> Option<Scatter> {
+        if self.stochastic() || !matches!(self.kind, Kind::Dielectric) || !(below < 1.0) {
+            return self.sample(a, u);
+        }
+        let la = self.local(a);
+        if !same_side(a, la) {
+            return None;
+        }
+        if self.smooth {
+            return self.sample_smooth_over(la, u[2], false, below);
+        }
+        let (lb, weight, pdf) = self.sample_single_over(la, u, below)?;
+        let b = self.world(lb);
+        if !same_side(b, lb) || !(pdf > 0.0) {
+            return None;
+        }
+        Some(Scatter {
+            dir: b,
+            weight,
+            pdf,
+        })
+    }
+
     /// The normal map's two-facet microsurface (rough and diffuse interfaces; a smooth one
     /// keeps its micro-frame and blocks what falls behind it).
     #[inline]
@@ -509,6 +553,12 @@ impl Interface {
 
     /// The single-scattering sampler (micro-frame): direction, weight and density.
     fn sample_single(&self, la: Vec3, u: [f32; 3]) -> Option<(Vec3, Rgb, f32)> {
+        self.sample_single_over(la, u, 1.0)
+    }
+
+    /// `sample_single`, a dielectric choosing its reflection by `entry_reflection(F, below)`
+    /// (`below` 1: by F).
+    fn sample_single_over(&self, la: Vec3, u: [f32; 3], below: f32) -> Option<(Vec3, Rgb, f32)> {
         Some(match self.kind {
             Kind::Dielectric => {
                 let (eta_a, eta_b) = self.etas(la);
@@ -516,7 +566,7 @@ impl Interface {
                 let ah = la.dot(h);
                 // Reflect with the channels' mean reflectance (a film makes it RGB).
                 let fr = self.fresnel_d(ah.abs(), la.z > 0.0);
-                let f = mean(fr);
+                let f = entry_reflection(mean(fr), below);
                 // Shared by pdf and weight: Lambda(a) and the visible-normal density.
                 let lam_a = self.ggx.lambda(la);
                 let vis = ah.abs() * self.ggx.d(h) / ((1.0 + lam_a) * la.z.abs());
@@ -751,12 +801,17 @@ impl Interface {
     /// The delta lobes (local `la`): reflection with probability F (`forced_t`: never, and the
     /// weight carries 1 - F instead).
     fn sample_smooth(&self, la: Vec3, u: f32, forced_t: bool) -> Option<Scatter> {
+        self.sample_smooth_over(la, u, forced_t, 1.0)
+    }
+
+    /// `sample_smooth`, a dielectric reflecting with probability `entry_reflection(F, below)`.
+    fn sample_smooth_over(&self, la: Vec3, u: f32, forced_t: bool, below: f32) -> Option<Scatter> {
         let mirror = Vec3::new(-la.x, -la.y, la.z);
         let (lb, weight) = match self.kind {
             Kind::Dielectric => {
                 let (eta_a, eta_b) = self.etas(la);
                 let fr = self.fresnel_d(la.z.abs(), la.z > 0.0);
-                let f = mean(fr);
+                let f = entry_reflection(mean(fr), below);
                 if forced_t {
                     (refract(la, Vec3::Z, eta_b / eta_a)?, Rgb::ONE - fr)
                 } else if u < f {
@@ -895,6 +950,23 @@ fn transmission_half(a: Vec3, b: Vec3, eta_a: f32, eta_b: f32) -> Option<Vec3> {
 }
 
 /// Uniform direction in the upper hemisphere (density 1 / (2 pi)).
+/// Share of `entry_reflection`'s choice kept proportional to F, so that what lies below is
+/// sampled in at least this share of F's samples whatever the estimate says.
+const ENTRY_DEFENSIVE: f32 = 0.1;
+
+/// The probability with which light entering a stack reflects off its top, for the top's
+/// Fresnel reflectance `f` (at the sampled microfacet) over layers whose albedo is estimated at
+/// `below`: proportional to what each choice brings back, `f` against `(1 - f) below` (F itself
+/// when `below` is 1), mixed with F by `ENTRY_DEFENSIVE`. The sample's weights and the MIS
+/// density (`mis_density.rs`) use the same function.
+pub fn entry_reflection(f: f32, below: f32) -> f32 {
+    if !(below < 1.0) || !(f > 0.0) || f >= 1.0 {
+        return f;
+    }
+    let share = f / (f + (1.0 - f) * below.max(0.0));
+    (1.0 - ENTRY_DEFENSIVE) * share + ENTRY_DEFENSIVE * f
+}
+
 pub fn uniform_hemisphere(u: [f32; 2]) -> Vec3 {
     let z = 1.0 - u[0];
     let r = (1.0 - z * z).max(0.0).sqrt();
@@ -1019,6 +1091,75 @@ mod tests {
             }
             assert!(drawn > 3000, "{name}: {drawn} samples of 4000");
         }
+    }
+
+    /// The entry sampler (reflection chosen by `entry_reflection`) keeps weight x density =
+    /// fc for every sample of a rough dielectric, whatever the albedo below, and a smooth one
+    /// reflects in the chosen share of its samples with the Fresnel reflectance in
+    /// expectation; an albedo of 1 is the plain sampler exactly.
+    #[test]
+    fn entry_sampler_weights_stay_exact() {
+        for f in [0.0, 0.04, 0.3, 1.0] {
+            assert_eq!(entry_reflection(f, 1.0).to_bits(), f32::to_bits(f));
+            assert_eq!(entry_reflection(f, f32::NAN).to_bits(), f32::to_bits(f));
+            for below in [0.0, 0.2, 0.9] {
+                let q = entry_reflection(f, below);
+                assert!((f..=1.0).contains(&q), "{f} {below}: {q}");
+            }
+        }
+        let it = glass();
+        let mut rng = Sampler::new(seed(301));
+        for below in [0.0f32, 0.2, 0.7, 1.0] {
+            for theta in [0.0f32, 45.0, 80.0] {
+                let a = dir(theta, 20.0);
+                let mut reflected = 0;
+                for _ in 0..2000 {
+                    let u = rng.next3();
+                    let Some(s) = it.sample_entry(a, u, below) else {
+                        continue;
+                    };
+                    reflected += (s.dir.z > 0.0) as u32;
+                    let fc = it.eval(a, s.dir);
+                    assert!(
+                        close(s.weight * s.pdf, fc, 1e-3),
+                        "below {below}, {theta} deg: weight x pdf {} vs fc {fc}",
+                        s.weight * s.pdf
+                    );
+                    if below == 1.0 {
+                        let plain = it.sample(a, u).unwrap();
+                        assert_eq!((plain.dir, plain.weight), (s.dir, s.weight));
+                    }
+                }
+                // Over a black stack the reflection is chosen far more often than F (< 0.4).
+                if below == 0.0 {
+                    assert!(
+                        reflected > 1600,
+                        "{theta} deg: {reflected} reflections of 2000"
+                    );
+                }
+            }
+        }
+        let smooth = make(Kind::Dielectric, (1.0, 1.0), 1.0, 1.5);
+        let smooth = Interface {
+            smooth: true,
+            ..smooth
+        };
+        let a = dir(40.0, 0.0);
+        let f = f64::from(fresnel::dielectric(a.z, 1.5));
+        let (n, mut hits, mut energy) = (300_000, 0u32, Mean::default());
+        for _ in 0..n {
+            let s = smooth.sample_entry(a, rng.next3(), 0.05).unwrap();
+            let r = s.dir.z > 0.0;
+            hits += r as u32;
+            energy.add(if r { f64::from(s.weight.x) } else { 0.0 });
+        }
+        let q = f64::from(entry_reflection(f as f32, 0.05));
+        let p = f64::from(hits) / f64::from(n);
+        assert!(
+            (p - q).abs() < 5.0 * (q * (1.0 - q) / f64::from(n)).sqrt(),
+            "{p} vs {q}"
+        );
+        check("smooth entry reflectance", &energy, f, 0.0);
     }
 
     /// A chain step's ratio is fc(b -> u) / pdf (`chain_step` takes it from the sampler's

@@ -89,6 +89,44 @@ pub enum Flight {
 }
 
 impl Slab {
+    /// Reflectance and transmittance of the slab for diffuse light (Kubelka-Munk with the
+    /// absorption K = 2 sigma_a and the scattering S = sigma_s (1 - g)), or without scattering
+    /// for light crossing along the normal: a crude estimate, for choosing strategies
+    /// (`Stack::entry_albedo`), never for values.
+    pub fn diffuse_rt(&self) -> (Rgb, Rgb) {
+        let g = match self.phase {
+            Phase::Hg(g) => g,
+            Phase::Sggx(_) => 0.0,
+        };
+        let albedo = if self.scatters {
+            self.albedo
+        } else {
+            Rgb::ZERO
+        };
+        let k = 2.0 * self.sigma_t * (Rgb::ONE - albedo) * self.thickness;
+        let s = self.sigma_t * albedo * ((1.0 - g) * self.thickness);
+        let one = |k: f32, s: f32| -> (f32, f32) {
+            if !(s > 1e-4) {
+                // Without scattering, light that entered near the normal crosses once.
+                return (0.0, (-0.5 * k).exp());
+            }
+            let a = 1.0 + k / s;
+            let b = (a * a - 1.0).max(0.0).sqrt();
+            if b < 1e-4 {
+                // No absorption: R + T = 1.
+                return (s / (1.0 + s), 1.0 / (1.0 + s));
+            }
+            // sinh and cosh of b s through e = exp(-b s), which cannot overflow.
+            let e = (-b * s).exp();
+            let d = a * (1.0 - e * e) + b * (1.0 + e * e);
+            ((1.0 - e * e) / d, 2.0 * b * e / d)
+        };
+        let (r0, t0) = one(k.x, s.x);
+        let (r1, t1) = one(k.y, s.y);
+        let (r2, t2) = one(k.z, s.z);
+        (Rgb::new(r0, r1, r2), Rgb::new(t0, t1, t2))
+    }
+
     /// Whether the extinction depends on the direction (an SGGX slab).
     #[inline(always)]
     pub fn is_anisotropic(&self) -> bool {

@@ -39,6 +39,9 @@ pub struct Gap {
     pub tau: Rgb,
     /// Whether some slab's extinction depends on the direction (SGGX).
     pub anisotropic: bool,
+    /// Optical depth (channel mean) of the gap's scattering slabs: the estimators' measure of
+    /// how much the gap scatters, asked per vertex, so kept with the gap.
+    pub scattering_depth: f32,
 }
 
 #[derive(Clone, Debug)]
@@ -52,6 +55,9 @@ pub struct Stack {
     pub estimator: LayeredEstimator,
     /// `LAYERED_FLAG_TWO_SIDED`: an opaque stack sees light from below as if it came from above.
     pub two_sided: bool,
+    /// The albedo (channel mean) light sees once it has entered through the top interface, a
+    /// crude estimate (`entry_albedo`) for the sampler's choice at the top.
+    pub entry_albedo: f32,
     /// The material's partial coverages at this point (empty: the stack is the whole BSDF;
     /// otherwise it is the variant with every partial layer present, see `coverage.rs`).
     pub cover: Cover,
@@ -369,6 +375,7 @@ impl Stack {
             closed_form: true,
             estimator: LayeredEstimator::Unidirectional,
             two_sided: false,
+            entry_albedo: 1.0,
             cover: Cover::default(),
             point: LayeredShadingPoint::default(),
         }
@@ -514,6 +521,9 @@ pub fn resolve_variant(
                 gap.count += 1;
                 gap.thickness += thickness;
                 gap.tau += sigma_t * thickness;
+                if slab.scatters {
+                    gap.scattering_depth += slab.sigma_t.element_sum() / 3.0 * slab.thickness;
+                }
                 continue;
             }
             LayeredLayerKind::Dielectric => {
@@ -597,5 +607,96 @@ pub fn resolve_variant(
     // A stack that reduced to index-matched interfaces and absorbers is a pure delta
     // transmission; the walk handles it (sample returns -wi with the transmittance).
     s.gaps.push(gap);
+    s.entry_albedo = entry_albedo(s);
     Ok(())
+}
+
+/// The channel mean of what light that entered through the top interface brings back out,
+/// through the top or the bottom: the layers below combined bottom-up by the adding formulas
+/// with their diffuse reflectances and transmittances (`Slab::diffuse_rt`,
+/// `Interface::normal_rt`), then the top's internal reflection (`fresnel::diffuse_internal`)
+/// sending light back down. A crude estimate for choosing how often `layered_sample` reflects
+/// off the top (`interface::entry_reflection`); any value keeps the sample unbiased. 1 (F
+/// alone) when the top is not a dielectric.
+fn entry_albedo(s: &Stack) -> f32 {
+    let n = s.n();
+    let Some(top) = s.interfaces.first() else {
+        return 1.0;
+    };
+    if !matches!(top.kind, Kind::Dielectric) {
+        return 1.0;
+    }
+    // Light going back up and light leaving through the bottom, per unit entering from above.
+    let add = |(r, t): (Rgb, Rgb), (up, down): (Rgb, Rgb)| {
+        let d = (Rgb::ONE - r * up).max(Rgb::splat(1e-3));
+        (r + t * t * up / d, t * down / d)
+    };
+    let mut acc = (Rgb::ZERO, Rgb::ONE);
+    for j in (1..n).rev() {
+        for slab in s.slabs_of(j + 1).iter().rev() {
+            acc = add(slab.diffuse_rt(), acc);
+        }
+        acc = add(s.interfaces[j].normal_rt(), acc);
+    }
+    for slab in s.slabs_of(1).iter().rev() {
+        acc = add(slab.diffuse_rt(), acc);
+    }
+    let (up, down) = acc;
+    let r_in = Rgb::splat(crate::fresnel::diffuse_internal(
+        top.eta_below / top.eta_above,
+    ));
+    let out = (down + up * (Rgb::ONE - r_in)) / (Rgb::ONE - r_in * up).max(Rgb::splat(1e-3));
+    let a = out.element_sum() / 3.0;
+    if a.is_finite() {
+        a.clamp(0.0, 1.0)
+    } else {
+        1.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn albedo(json: &str) -> f32 {
+        let m = crate::json::material_from_json(json.as_bytes(), None).unwrap();
+        resolve(&m, &LayeredShadingPoint::default())
+            .unwrap()
+            .entry_albedo
+    }
+
+    /// The estimate behind the sampler's choice at the top: 1 for what keeps all the light
+    /// (a white base, a non-absorbing medium over it), 0 for a black base, falling with the
+    /// absorption between, and 1 (F alone) under a top that is not a dielectric.
+    #[test]
+    fn entry_albedo_follows_what_the_layers_give_back() {
+        let coat = r#"{"interface": "dielectric", "ior": 1.5, "alpha": 0.1}"#;
+        let over = |mid: &str, base: f32| {
+            albedo(&format!(
+                r#"{{"layers": [{coat}, {mid} {{"interface": "diffuse", "albedo": {base}}}]}}"#
+            ))
+        };
+        assert!((over("", 1.0) - 1.0).abs() < 1e-3, "{}", over("", 1.0));
+        assert_eq!(over("", 0.0), 0.0);
+        let medium = |sigma: f32, a: f32| {
+            format!(
+                r#"{{"medium": {{"thickness": 1, "sigma_t": {sigma}, "albedo": {a}, "g": 0.3}}}},"#
+            )
+        };
+        assert!((over(&medium(2.0, 1.0), 1.0) - 1.0).abs() < 1e-3);
+        let mut last = 1.0;
+        for sigma in [0.1, 0.5, 2.0] {
+            let a = over(&medium(sigma, 0.0), 0.8);
+            assert!(
+                a < last && a > 0.0,
+                "absorbing sigma {sigma}: {a} after {last}"
+            );
+            last = a;
+        }
+        // A half-absorbing dense medium over black: what it scatters back.
+        let a = over(&medium(20.0, 0.5), 0.0);
+        assert!(a > 0.02 && a < 0.3, "{a}");
+        let metal = r#"{"layers": [{"interface": "conductor", "eta": [0.2, 0.9, 1.1], "k": [3.9, 2.4, 2.1], "alpha": 0.2}]}"#;
+        assert_eq!(albedo(metal), 1.0);
+    }
 }

@@ -166,9 +166,21 @@ fn albedo_estimates(
     (mean, var)
 }
 
+/// A black lacquer: a rough coat over an almost black base, whose albedo is the coat's own
+/// reflection. The first numbers choose the microfacet, hence its Fresnel factor, and the lobe;
+/// stratified, they leave little variance. (Over a coloured stack the sampler's own choice of
+/// lobe, `Interface::sample_entry`, already takes most of what stratifying it would: 0.86x on
+/// `coated_dark` instead of 0.22x with the Fresnel choice.)
+fn black_lacquer() -> LayeredMaterial {
+    material(&[
+        LayeredLayer::dielectric(1.5, 0.3),
+        LayeredLayer::diffuse([0.02, 0.02, 0.02]),
+    ])
+}
+
 #[test]
 fn stratified_numbers_lower_the_variance_of_an_albedo_estimate() {
-    let m = coated_dark();
+    let m = black_lacquer();
     // Grazing-ish light: a Fresnel reflectance large enough that the first choice matters.
     let wi = dir(75.0, 25.0);
     // 10000 repetitions of 64 samples: the means' standard error is about 0.23% of the albedo,

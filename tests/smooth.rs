@@ -52,26 +52,38 @@ fn smooth_coat_over_lambertian_matches_closed_form_exactly_smooth() {
             AGAINST_CLOSED_FORM,
         );
     }
-    // The top reflection is a delta lobe: sample reports it, eval and pdf leave it out.
+    // The top reflection is a delta lobe: sample reports it, eval and pdf leave it out. Its
+    // samples carry the Fresnel reflectance in expectation, however often the sampler picks
+    // it (`Interface::sample_entry`: more often than F over a base that gives back less).
     let wi = dir(40.0, 0.0);
-    let mut deltas = 0;
-    for s in 0..5000 {
+    let n = 20_000;
+    let (mut deltas, mut energy) = (0, 0.0f64);
+    for s in 0..n {
         let x = api::sample(&m, &point(), wi, s).unwrap();
         if x.flags & LAYERED_SAMPLE_DELTA != 0 {
             deltas += 1;
+            energy += f64::from(x.weight[0]);
             assert_eq!(x.pdf, 0.0);
             let mirror = [-wi[0], -wi[1], wi[2]];
             assert!(
                 (0..3).all(|c| (x.wo[c] - mirror[c]).abs() < 1e-5),
                 "delta sample is the mirror direction"
             );
+            assert!(x.weight[0] == x.weight[1] && x.weight[1] == x.weight[2]);
         }
     }
     let f = fresnel(wi[2] as f64, eta);
-    let p = deltas as f64 / 5000.0;
+    let q = deltas as f64 / n as f64;
+    // Each delta sample weighs f / q: the mean's standard error is f sqrt((1 / q - 1) / n).
+    let se = f * ((1.0 / q - 1.0) / n as f64).sqrt();
+    let mean = energy / n as f64;
     assert!(
-        (p - f).abs() < 4.0 * (f * (1.0 - f) / 5000.0).sqrt() + 1e-3,
-        "delta fraction {p} vs Fresnel {f}"
+        (mean - f).abs() < 4.0 * se + 1e-4,
+        "delta reflectance {mean} vs Fresnel {f} (se {se:.1e}, picked {q})"
+    );
+    assert!(
+        q >= f,
+        "the delta lobe picked in {q} of the samples, below F = {f}"
     );
 }
 

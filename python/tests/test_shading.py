@@ -106,14 +106,37 @@ def test_eval_agrees_with_sample():
     assert np.all(np.abs(a_s[0] - a_e) < 5 * sigma), (a_s, a_e, sigma)
 
 
+def sphere_and_cone(rng, n, axis, half_angle, share=0.25):
+    """n directions, uniform on the sphere and, a `share` of them, uniform in a cone of
+    `half_angle` around the unit `axis`, with their mixture's density (per steradian)."""
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    k = int(n * share)
+    cos_max = np.cos(half_angle)
+    c = 1 - rng.random(k) * (1 - cos_max)
+    phi = 2 * np.pi * rng.random(k)
+    r = np.sqrt(np.maximum(0, 1 - c * c))
+    local = np.stack([r * np.cos(phi), r * np.sin(phi), c], axis=1)
+    t = np.cross(axis, [1.0, 0, 0] if abs(axis[0]) < 0.9 else [0, 1.0, 0])
+    t /= np.linalg.norm(t)
+    b = np.cross(axis, t)
+    d[:k] = local @ np.stack([t, b, axis])
+    in_cone = d @ axis >= cos_max
+    density = (1 - share) / (4 * np.pi) + share * in_cone / (2 * np.pi * (1 - cos_max))
+    return d, density
+
+
 def test_pdf_is_normalised(materials):
-    # Over the whole sphere (uniform directions): 800k give a standard error of 0.15-0.2%.
+    # Over the whole sphere, three quarters of the directions uniform and a quarter in a cone
+    # around the mirror direction (car paint's coat is a narrow peak, alpha 0.01, weighted by how often
+    # the sampler reflects there): 800k give a standard error of 0.1-0.2%.
     n = 800_000
     rng = np.random.default_rng(11)
-    w = rng.normal(size=(n, 3))
+    wi = np.array([0.3, -0.2, 0.9]) / np.linalg.norm([0.3, -0.2, 0.9])
+    w, density = sphere_and_cone(rng, n, wi * [-1, -1, 1], 0.1)
     for name in ("coated_diffuse", "car_paint"):
         m = materials[name]
-        p = m.pdf([0.3, -0.2, 0.9], w).astype(np.float64) * 4 * np.pi
+        p = m.pdf(wi, w).astype(np.float64) / density
         mean, se = p.mean(), p.std(ddof=1) / np.sqrt(n)
         assert se < 0.0022 and abs(mean - 1) < 5 * se, (name, mean, se)
 

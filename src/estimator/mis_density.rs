@@ -50,11 +50,12 @@ fn cosine_lobe(wo: Vec3, upper: bool) -> f32 {
 }
 
 /// The mixture's density of `sample(wi)` at `wo`, with `wi` above the surface (the caller
-/// mirrors the stack's frame for light from below). For an opaque stack the lobes' mass below
+/// mirrors the stack's frame for light from below: `from_above` false, where the top's lobe
+/// keeps its Fresnel weight since the sampler enters through the bottom). For an opaque stack the lobes' mass below
 /// the horizon is folded back up (the density of "mirror a sample that went below"), so the
 /// density integrates to 1 over the upper hemisphere, where all samples lie.
-pub fn mixture_pdf(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
-    let m = Mixture::new(stack, wi);
+pub fn mixture_pdf(stack: &Stack, wi: Vec3, wo: Vec3, from_above: bool) -> f32 {
+    let m = Mixture::new(stack, wi, from_above);
     if stack.transmissive() {
         return m.density(wi, wo);
     }
@@ -77,7 +78,7 @@ struct Mixture {
 }
 
 impl Mixture {
-    fn new(stack: &Stack, wi: Vec3) -> Mixture {
+    fn new(stack: &Stack, wi: Vec3, from_above: bool) -> Mixture {
         let n = stack.n();
         let top_exposed = stack.gaps[0].count == 0 && n > 0 && !stack.interfaces[0].smooth;
         let (w_top, top) = if top_exposed {
@@ -85,6 +86,12 @@ impl Mixture {
             let f = match it.kind {
                 Kind::Dielectric => fresnel::dielectric(wi.z.abs(), it.eta_below / it.eta_above),
                 _ => 1.0,
+            };
+            // The sampler's own choice at the top for light from above (`sample_entry`).
+            let f = if from_above && !it.stochastic() {
+                crate::interface::entry_reflection(f, stack.entry_albedo)
+            } else {
+                f
             };
             (f, it.ggx)
         } else {

@@ -281,11 +281,11 @@ impl<'a> Estimator<'a> {
             Estimator::Approximate => approximate::pdf(stack, wi, wo),
             Estimator::Unidirectional | Estimator::Bidirectional | Estimator::RandomWalk => {
                 if wi.z > 0.0 {
-                    mis_density::mixture_pdf(stack, wi, wo)
+                    mis_density::mixture_pdf(stack, wi, wo, true)
                 } else if stack.transmissive() {
                     // Light from below: the same mixture with both directions mirrored (an
                     // approximation of the upside-down stack, still normalised).
-                    mis_density::mixture_pdf(stack, wi * MIRROR, wo * MIRROR)
+                    mis_density::mixture_pdf(stack, wi * MIRROR, wo * MIRROR, false)
                 } else {
                     0.0
                 }

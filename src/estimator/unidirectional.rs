@@ -915,6 +915,9 @@ fn four_weights(p1: f32, pc: f32, pf: f32, pr: f32, x: f32) -> [f32; 4] {
 /// slab `from` (or the whole gap): where the walk crosses them it survives a collision only by
 /// chance, with probability about `exp(-depth / |cos|)` (see `crossing`).
 fn scattering_depth(stack: &Stack, g: usize, from: Option<(usize, f32)>) -> f32 {
+    if from.is_none() {
+        return stack.gaps[g].scattering_depth;
+    }
     let mut tau = 0.0;
     let mut top = 0.0;
     for (i, s) in stack.slabs_of(g).iter().enumerate() {
@@ -1586,11 +1589,15 @@ pub fn sample_path(
     let mut beta = Rgb::ONE;
     let mut dir = -wi;
     let mut pos = entry(stack, wi);
+    // Light arriving at the top from outside chooses between the top's reflection and the
+    // layers below by what each brings back (`Interface::sample_entry`).
+    let mut entering = wi.z > 0.0;
     for _ in 0..PATH_CAP {
         match pos.fly(stack, dir, &mut beta, rng) {
             Event::Scatter => {
                 stats.vertices += 1;
                 delta = false;
+                entering = false;
                 let slab = &stack.slabs_of(pos.gap)[pos.slab as usize];
                 dir = slab.sample_phase(dir, rng.next2());
             }
@@ -1599,11 +1606,23 @@ pub fn sample_path(
                     return (beta != Rgb::ZERO).then_some((dir, beta, delta));
                 };
                 stats.vertices += 1;
-                let s = stack.interfaces[j].sample(-dir, rng.next3())?;
+                let it = &stack.interfaces[j];
+                let s = if std::mem::take(&mut entering) && j == 0 {
+                    it.sample_entry(-dir, rng.next3(), stack.entry_albedo)?
+                } else {
+                    it.sample(-dir, rng.next3())?
+                };
                 delta &= s.is_delta();
                 beta *= s.weight;
                 dir = s.dir;
                 let gap = if dir.z > 0.0 { j } else { j + 1 };
+                if stack.gaps[gap].count == 0
+                    && boundary_interface(stack, gap, dir.z > 0.0).is_none()
+                {
+                    // Leaving the stack: no roulette, which would only add variance here (a
+                    // reflection off the top weighted below the threshold by `sample_entry`).
+                    return (beta != Rgb::ZERO).then_some((dir, beta, delta));
+                }
                 pos = Pos::enter(stack, gap, dir.z < 0.0);
             }
         }

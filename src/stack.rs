@@ -11,6 +11,8 @@
 //! Indexing: interfaces `0..n` top first; gap `g` lies above interface `g` (gap 0 is the
 //! exterior above the stack, gap `n` the exterior below it). Media live in gaps.
 
+use std::sync::atomic::{AtomicU32, Ordering};
+
 use arrayvec::ArrayVec;
 use glam::Vec3;
 
@@ -44,6 +46,38 @@ pub struct Gap {
     pub scattering_depth: f32,
 }
 
+/// An `f32` derived from the stack, computed on first use. Atomic, since the batch calls share
+/// one resolved stack between threads (two threads may both compute it: the same value).
+#[derive(Debug)]
+struct Lazy(AtomicU32);
+
+/// `Lazy`'s "not computed yet": a NaN no computation stores.
+const NOT_YET: u32 = u32::MAX;
+
+impl Default for Lazy {
+    fn default() -> Self {
+        Lazy(AtomicU32::new(NOT_YET))
+    }
+}
+
+impl Clone for Lazy {
+    fn clone(&self) -> Self {
+        Lazy(AtomicU32::new(self.0.load(Ordering::Relaxed)))
+    }
+}
+
+impl Lazy {
+    fn get_or(&self, compute: impl FnOnce() -> f32) -> f32 {
+        let bits = self.0.load(Ordering::Relaxed);
+        if bits != NOT_YET {
+            return f32::from_bits(bits);
+        }
+        let v = compute();
+        self.0.store(v.to_bits(), Ordering::Relaxed);
+        v
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct Stack {
     pub interfaces: ArrayVec<Interface, MAX>,
@@ -55,9 +89,9 @@ pub struct Stack {
     pub estimator: LayeredEstimator,
     /// `LAYERED_FLAG_TWO_SIDED`: an opaque stack sees light from below as if it came from above.
     pub two_sided: bool,
-    /// The albedo (channel mean) light sees once it has entered through the top interface, a
-    /// crude estimate (`entry_albedo`) for the sampler's choice at the top.
-    pub entry_albedo: f32,
+    /// `entry_albedo`'s value, computed on first use: only sampling and densities ask for it,
+    /// so an eval call never pays for it.
+    entry: Lazy,
     /// The material's partial coverages at this point (empty: the stack is the whole BSDF;
     /// otherwise it is the variant with every partial layer present, see `coverage.rs`).
     pub cover: Cover,
@@ -365,6 +399,13 @@ pub enum Note {
 }
 
 impl Stack {
+    /// The albedo (channel mean) light sees once it has entered through the top interface, a
+    /// crude estimate (see the function `entry_albedo`) for the sampler's choice at the top;
+    /// computed on the first call and kept with the stack.
+    pub fn entry_albedo(&self) -> f32 {
+        self.entry.get_or(|| entry_albedo(self))
+    }
+
     /// An empty stack to resolve into.
     pub fn new() -> Stack {
         Stack {
@@ -375,7 +416,7 @@ impl Stack {
             closed_form: true,
             estimator: LayeredEstimator::Unidirectional,
             two_sided: false,
-            entry_albedo: 1.0,
+            entry: Lazy::default(),
             cover: Cover::default(),
             point: LayeredShadingPoint::default(),
         }
@@ -607,7 +648,7 @@ pub fn resolve_variant(
     // A stack that reduced to index-matched interfaces and absorbers is a pure delta
     // transmission; the walk handles it (sample returns -wi with the transmittance).
     s.gaps.push(gap);
-    s.entry_albedo = entry_albedo(s);
+    s.entry = Lazy::default();
     Ok(())
 }
 
@@ -662,7 +703,7 @@ mod tests {
         let m = crate::json::material_from_json(json.as_bytes(), None).unwrap();
         resolve(&m, &LayeredShadingPoint::default())
             .unwrap()
-            .entry_albedo
+            .entry_albedo()
     }
 
     /// The estimate behind the sampler's choice at the top: 1 for what keeps all the light

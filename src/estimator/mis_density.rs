@@ -89,7 +89,7 @@ impl Mixture {
             };
             // The sampler's own choice at the top for light from above (`sample_entry`).
             let f = if from_above && !it.stochastic() {
-                crate::interface::entry_reflection(f, stack.entry_albedo)
+                crate::interface::entry_reflection(f, stack.entry_albedo())
             } else {
                 f
             };

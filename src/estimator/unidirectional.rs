@@ -1608,7 +1608,7 @@ pub fn sample_path(
                 stats.vertices += 1;
                 let it = &stack.interfaces[j];
                 let s = if std::mem::take(&mut entering) && j == 0 {
-                    it.sample_entry(-dir, rng.next3(), stack.entry_albedo)?
+                    it.sample_entry(-dir, rng.next3(), stack.entry_albedo())?
                 } else {
                     it.sample(-dir, rng.next3())?
                 };

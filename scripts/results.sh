@@ -42,7 +42,10 @@ make -C c_examples/pathtracer
 if [ -n "$quick" ]; then
     w=96 h=72 ref_t=5 t=2
 else
-    w=200 h=150 ref_t=45 t=10
+    # Equal-time renders of 30 s each: at 10 s the bidirectional render's MSE came out 20-25%
+    # below the split's prediction in three runs (its evaluation's heavy-tailed noise, a third
+    # of its image variance, needs longer renders to average out).
+    w=200 h=150 ref_t=90 t=30
 fi
 img=target/results/images
 rm -rf "$img"

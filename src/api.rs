@@ -41,13 +41,22 @@ pub fn eval(
     seed: u64,
     samples: u32,
 ) -> Result<([f32; 3], LayeredEvalStats), LayeredStatus> {
-    if samples == 0 {
-        return Err(LayeredStatus::InvalidArgument);
-    }
-    let (wi, wo) = (direction(wi)?, direction(wo)?);
+    let (wi, wo) = eval_arguments(wi, wo, samples)?;
     let mut stack = Stack::new();
     resolve(m, p, &mut stack)?;
     eval_resolved(m, &stack, wi, wo, seed, samples)
+}
+
+/// An eval call's checks before the material's: `samples` > 0, then both directions (unit).
+pub fn eval_arguments(
+    wi: [f32; 3],
+    wo: [f32; 3],
+    samples: u32,
+) -> Result<(Vec3, Vec3), LayeredStatus> {
+    if samples == 0 {
+        return Err(LayeredStatus::InvalidArgument);
+    }
+    Ok((direction(wi)?, direction(wo)?))
 }
 
 /// `eval` past its checks: unit directions, `stack` resolved from `m` (`samples` > 0). The

@@ -77,10 +77,7 @@ impl LayeredBsdf {
         seed: u64,
         samples: u32,
     ) -> Result<([f32; 3], LayeredEvalStats), LayeredStatus> {
-        if samples == 0 {
-            return Err(LayeredStatus::InvalidArgument);
-        }
-        let (wi, wo) = (direction(wi)?, direction(wo)?);
+        let (wi, wo) = api::eval_arguments(wi, wo, samples)?;
         let (m, stack) = self.resolved()?;
         api::eval_resolved(m, stack, wi, wo, seed, samples)
     }

@@ -242,11 +242,32 @@ pub unsafe extern "C" fn layered_eval_ex(
     out_f: *mut f32,
     stats: *mut LayeredEvalStats,
 ) -> LayeredStatus {
+    eval_into(wi, wo, out_f, stats, |wi, wo| {
+        api::eval(
+            self::material(material)?,
+            &point_or_default(point),
+            wi,
+            wo,
+            seed,
+            samples,
+        )
+    })
+}
+
+/// The body of both eval entry points (the material's and a `LayeredBsdf`'s): the directions
+/// and `out_f` checked first, then `eval`, then f and, when `stats` is not NULL, the
+/// statistics written.
+unsafe fn eval_into(
+    wi: *const f32,
+    wo: *const f32,
+    out_f: *mut f32,
+    stats: *mut LayeredEvalStats,
+    eval: impl FnOnce([f32; 3], [f32; 3]) -> Result<([f32; 3], LayeredEvalStats), LayeredStatus>,
+) -> LayeredStatus {
     guard(|| {
         let (wi, wo) = (read_vec3(wi)?, read_vec3(wo)?);
         let out_f = non_null(out_f)?;
-        let m = self::material(material)?;
-        let (f, s) = api::eval(m, &point_or_default(point), wi, wo, seed, samples)?;
+        let (f, s) = eval(wi, wo)?;
         out_f.copy_from_nonoverlapping(f.as_ptr(), 3);
         if let Some(st) = stats.as_mut() {
             *st = s;

@@ -412,14 +412,14 @@ impl Interface {
     /// then the density of `sample_exact`, a stand-in for the walk's density that is fine for
     /// MIS weights; a caller that divides `eval` by `pdf` must use `sample_exact`.
     pub fn sample(&self, a: Vec3, u: [f32; 3]) -> Option<Scatter> {
-        self.sample_with(a, u, false)
+        self.sample_with(a, u, false, BY_FRESNEL)
     }
 
     /// As `sample`, but `pdf` is always the exact density of the sampled direction and
     /// `weight = eval / pdf` (with multiple scattering: the mixture of the single-scattering
     /// sampler and a wider lobe, weighted by the walk's estimate of the BSDF).
     pub fn sample_exact(&self, a: Vec3, u: [f32; 3]) -> Option<Scatter> {
-        self.sample_with(a, u, true)
+        self.sample_with(a, u, true, BY_FRESNEL)
     }
 
     /// As `sample`, for light entering a stack through this interface (its top) from outside,
@@ -430,26 +430,7 @@ impl Interface {
     /// reflection, which F alone samples rarely (car paint's R: 4% of the samples, weight
     /// variance 18). Multiple scattering and normal maps keep their own samplers.
     pub fn sample_entry(&self, a: Vec3, u: [f32; 3], below: f32) -> Option<Scatter> {
-        if self.stochastic() || !matches!(self.kind, Kind::Dielectric) || !(below < 1.0) {
-            return self.sample(a, u);
-        }
-        let la = self.local(a);
-        if !same_side(a, la) {
-            return None;
-        }
-        if self.smooth {
-            return self.sample_smooth_over(la, u[2], false, below);
-        }
-        let (lb, weight, pdf) = self.sample_single_over(la, u, below)?;
-        let b = self.world(lb);
-        if !same_side(b, lb) || !(pdf > 0.0) {
-            return None;
-        }
-        Some(Scatter {
-            dir: b,
-            weight,
-            pdf,
-        })
+        self.sample_with(a, u, false, below)
     }
 
     /// The normal map's two-facet microsurface (rough and diffuse interfaces; a smooth one
@@ -482,7 +463,10 @@ impl Interface {
         }
     }
 
-    fn sample_with(&self, a: Vec3, u: [f32; 3], exact: bool) -> Option<Scatter> {
+    /// `sample` or `sample_exact`, a plain dielectric choosing its reflection by
+    /// `entry_reflection(F, below)` (`BY_FRESNEL`: by F; normal maps and multiple scattering
+    /// keep their own walks).
+    fn sample_with(&self, a: Vec3, u: [f32; 3], exact: bool, below: f32) -> Option<Scatter> {
         if let Some(t) = self.tilt() {
             // Exact: the single-scattering paths (closed-form density), weighted by the walk's
             // estimate of the BSDF; otherwise the walk itself.
@@ -491,7 +475,8 @@ impl Interface {
                     self.uniform_dir(a, u)
                 } else {
                     t.sample_once(a, &mut || self.rng.uniform(), |la| {
-                        self.sample_local(la, u, true).map(|(lb, w, _)| (lb, w))
+                        self.sample_local(la, u, true, BY_FRESNEL)
+                            .map(|(lb, w, _)| (lb, w))
                     })?
                     .0
                 };
@@ -515,9 +500,9 @@ impl Interface {
             return None;
         }
         if self.smooth {
-            return self.sample_smooth(la, u[2], false);
+            return self.sample_smooth_over(la, u[2], false, below);
         }
-        let (lb, weight, pdf) = self.sample_local(la, u, exact)?;
+        let (lb, weight, pdf) = self.sample_local(la, u, exact, below)?;
         let b = self.world(lb);
         if !same_side(b, lb) || !(pdf > 0.0) {
             return None;
@@ -530,9 +515,15 @@ impl Interface {
     }
 
     /// The sampler in the micro-frame: direction, weight and the density `pdf_local`.
-    fn sample_local(&self, la: Vec3, u: [f32; 3], exact: bool) -> Option<(Vec3, Rgb, f32)> {
+    fn sample_local(
+        &self,
+        la: Vec3,
+        u: [f32; 3],
+        exact: bool,
+        below: f32,
+    ) -> Option<(Vec3, Rgb, f32)> {
         match self.facet() {
-            None => self.sample_single(la, u),
+            None => self.sample_single_over(la, u, below),
             Some(facet) if !exact => {
                 let (lb, w) = facet.sample(&self.ggx, la, &self.rng)?;
                 Some((lb, w, self.pdf_local(la, lb)))
@@ -553,11 +544,10 @@ impl Interface {
 
     /// The single-scattering sampler (micro-frame): direction, weight and density.
     fn sample_single(&self, la: Vec3, u: [f32; 3]) -> Option<(Vec3, Rgb, f32)> {
-        self.sample_single_over(la, u, 1.0)
+        self.sample_single_over(la, u, BY_FRESNEL)
     }
 
-    /// `sample_single`, a dielectric choosing its reflection by `entry_reflection(F, below)`
-    /// (`below` 1: by F).
+    /// `sample_single`, a dielectric choosing its reflection by `entry_reflection(F, below)`.
     fn sample_single_over(&self, la: Vec3, u: [f32; 3], below: f32) -> Option<(Vec3, Rgb, f32)> {
         Some(match self.kind {
             Kind::Dielectric => {
@@ -801,7 +791,7 @@ impl Interface {
     /// The delta lobes (local `la`): reflection with probability F (`forced_t`: never, and the
     /// weight carries 1 - F instead).
     fn sample_smooth(&self, la: Vec3, u: f32, forced_t: bool) -> Option<Scatter> {
-        self.sample_smooth_over(la, u, forced_t, 1.0)
+        self.sample_smooth_over(la, u, forced_t, BY_FRESNEL)
     }
 
     /// `sample_smooth`, a dielectric reflecting with probability `entry_reflection(F, below)`.
@@ -905,7 +895,9 @@ impl normal_map::Facet for OnP<'_> {
         if self.0.smooth {
             return None;
         }
-        self.0.sample_local(x, u, false).map(|(y, w, _)| (y, w))
+        self.0
+            .sample_local(x, u, false, BY_FRESNEL)
+            .map(|(y, w, _)| (y, w))
     }
     fn uniform(&self) -> f32 {
         self.0.rng.uniform()
@@ -950,6 +942,9 @@ fn transmission_half(a: Vec3, b: Vec3, eta_a: f32, eta_b: f32) -> Option<Vec3> {
 }
 
 /// Uniform direction in the upper hemisphere (density 1 / (2 pi)).
+/// The albedo below for which `entry_reflection` is F itself: the plain samplers' choice.
+const BY_FRESNEL: f32 = 1.0;
+
 /// Share of `entry_reflection`'s choice kept proportional to F, so that what lies below is
 /// sampled in at least this share of F's samples whatever the estimate says.
 const ENTRY_DEFENSIVE: f32 = 0.1;

@@ -4,7 +4,7 @@
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use super::{guard, material, non_null, point_or_default, read_vec3, sampler};
+use super::{eval_into, guard, material, non_null, point_or_default, read_vec3, sampler};
 use crate::bsdf::LayeredBsdf;
 use crate::descriptor::*;
 use crate::status::LayeredStatus;
@@ -83,15 +83,8 @@ pub unsafe extern "C" fn layered_bsdf_eval_ex(
     out_f: *mut f32,
     stats: *mut LayeredEvalStats,
 ) -> LayeredStatus {
-    guard(|| {
-        let (wi, wo) = (read_vec3(wi)?, read_vec3(wo)?);
-        let out_f = non_null(out_f)?;
-        let (f, s) = (*non_null(bsdf)?).eval(wi, wo, seed, samples)?;
-        out_f.copy_from_nonoverlapping(f.as_ptr(), 3);
-        if let Some(st) = stats.as_mut() {
-            *st = s;
-        }
-        Ok(())
+    eval_into(wi, wo, out_f, stats, |wi, wo| {
+        (*non_null(bsdf)?).eval(wi, wo, seed, samples)
     })
 }
 

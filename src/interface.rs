@@ -899,6 +899,19 @@ impl normal_map::Facet for OnP<'_> {
             .sample_local(x, u, false, BY_FRESNEL)
             .map(|(y, w, _)| (y, w))
     }
+    fn draw_exact(&self, x: Vec3) -> Option<(Vec3, f32)> {
+        let r = &self.0.rng;
+        let u = [r.uniform(), r.uniform(), r.uniform()];
+        if self.0.smooth {
+            return None;
+        }
+        self.0
+            .sample_local(x, u, true, BY_FRESNEL)
+            .map(|(y, _, pdf)| (y, pdf))
+    }
+    fn pdf(&self, x: Vec3, y: Vec3) -> f32 {
+        self.0.pdf_local(x, y)
+    }
     fn uniform(&self) -> f32 {
         self.0.rng.uniform()
     }
@@ -1182,13 +1195,13 @@ mod tests {
                 "mapped glass, leaving up",
                 tilted,
                 dir(50.0, 20.0),
-                1_000_000,
+                1_200_000,
             ),
             (
                 "mapped glass, leaving down",
                 tilted,
                 dir(140.0, 200.0),
-                1_000_000,
+                1_200_000,
             ),
             (
                 "multiple scattering, leaving up",
@@ -1197,7 +1210,7 @@ mod tests {
                 400_000,
             ),
         ] {
-            crate::microfacet_ms::WalkRng::seed(seed(310));
+            crate::microfacet_ms::WalkRng::seed(crate::rng::mix64(seed(310)));
             let mut rng = Sampler::new(seed(311));
             let (mut walk, mut exact) = (Mean::default(), Mean::default());
             for _ in 0..n {
@@ -1339,6 +1352,62 @@ mod tests {
                 }
             }
             assert!(nonzero > 100, "{:?}: {nonzero} pairs carry light", it.kind);
+        }
+    }
+
+    #[test]
+    fn normal_map_mis_agrees_with_the_plain_walk() {
+        // The normal map's eval (single scattering exact, the second from both ends by MIS)
+        // against the walk's plain next-event estimate, at pairs where light that scatters
+        // twice on the tilted facet is 28-100% of the BSDF (reflection from above, into the
+        // dielectric, and from below). 10^6 calls each: the two agree within 4.5 sigma, sigma
+        // at most 0.25% of f, so a bias of either above 1.1% of f shows.
+        let v = |x: f32, y: f32, z: f32| Vec3::new(x, y, z).normalize();
+        let cases = [
+            (
+                v(0.543, -0.247, 0.803),
+                v(-0.580, -0.742, 0.337),
+                v(0.055, 0.742, 0.668),
+            ),
+            (
+                v(0.513, -0.171, 0.841),
+                v(-0.447, 0.007, 0.895),
+                v(-0.225, 0.049, 0.973),
+            ),
+            (
+                v(0.711, -0.017, 0.703),
+                v(0.943, 0.213, 0.254),
+                v(-0.193, 0.099, -0.976),
+            ),
+            (
+                v(0.513, -0.171, 0.841),
+                v(0.447, -0.007, -0.895),
+                v(0.225, -0.049, -0.973),
+            ),
+        ];
+        for (k, (n, a, b)) in cases.into_iter().enumerate() {
+            let mut it = make(Kind::Dielectric, (0.3, 0.3), 1.0, 1.5);
+            it.frame = Some(Frame::from_normal(n));
+            let t = it.tilt().unwrap();
+            WalkRng::seed(crate::rng::mix64(seed(400 + k as u64)));
+            let (mut mis, mut walk) = (Mean::default(), Mean::default());
+            for _ in 0..1_000_000 {
+                mis.add(t.eval(a, b, &OnP(&it)).x as f64);
+                walk.add(t.eval_by_walk(a, b, &OnP(&it)).x as f64);
+            }
+            let once = t.eval_once(a, b, &OnP(&it)).x as f64;
+            let (m, w) = (mis.mean(), walk.mean());
+            let se = (mis.se().powi(2) + walk.se().powi(2)).sqrt();
+            assert!(
+                w - once > 0.25 * w,
+                "case {k}: twice-scattered share {}",
+                1.0 - once / w
+            );
+            assert!(se < 0.0025 * w, "case {k}: se {se} of {w}");
+            assert!(
+                (m - w).abs() < 4.5 * se,
+                "case {k}: MIS {m} vs walk {w} (se {se})"
+            );
         }
     }
 }

@@ -11,8 +11,11 @@
 //! walk over these facets ends only when light escapes, so a lossless BSDF on `p` stays
 //! lossless (a white furnace integrates to 1).
 //!
-//! * `eval` is the walk's unbiased estimate: at every scattering on `p`, next-event terms for
-//!   leaving towards `b` at once or after one mirror bounce on `t`.
+//! * `eval` is an unbiased estimate of the walk's BSDF: next-event terms (leaving towards `b`
+//!   at once or after one mirror bounce on `t`) at every scattering on `p`; the paths with one
+//!   scattering on `p` summed over both first facets, those with two drawn from both ends and
+//!   weighted by MIS (into narrow lobes either end alone has a heavy tail), later ones from
+//!   the walk.
 //! * `sample` follows the walk; its weight is the product of the facet sampler's weights.
 //! * `combine` / `sample_once` are the paths with a single scattering on `p` (at most one
 //!   mirror bounce before and after it): a sampler with a density in closed form, positive
@@ -37,6 +40,11 @@ pub trait Facet {
     fn fc(&self, x: Vec3, y: Vec3) -> Rgb;
     /// Samples the way out for light from `x`: direction and weight `fc / density`.
     fn draw(&self, x: Vec3) -> Option<(Vec3, Rgb)>;
+    /// Samples the way out for light from `x` from a density in closed form: direction and
+    /// density (`pdf`).
+    fn draw_exact(&self, x: Vec3) -> Option<(Vec3, f32)>;
+    /// Density of `draw_exact(x)` producing `y` (also the MIS weights' stand-in for `draw`).
+    fn pdf(&self, x: Vec3, y: Vec3) -> f32;
     /// A uniform in [0, 1).
     fn uniform(&self) -> f32;
 }
@@ -126,58 +134,108 @@ impl Tilt {
         }
     }
 
+    /// Where light that left `p` from `x` along `y`, on side `above`, meets `p` again after a
+    /// mirror bounce: the direction it then arrives from, its side, and the probability that
+    /// it gets there (escaping neither facet).
+    #[inline]
+    fn via_t(&self, x: Vec3, y: Vec3, above: bool) -> (Vec3, bool, f32) {
+        let out = self.after_p(x, y, above);
+        let yt = self.mirror(y);
+        let m = (1.0 - self.g1(y, true, out)) * (1.0 - self.g1(yt, false, out));
+        (-yt, out, m)
+    }
+
+    /// Probability that light leaving `p` (arriving from `x` on side `above`) towards `e`
+    /// reaches `b`: `e = b` (escaping at once) or `e = mirror(b)` (after a mirror bounce).
+    #[inline]
+    fn reach(&self, x: Vec3, e: Vec3, b: Vec3, mirrored: bool, above: bool) -> f32 {
+        self.reach_on(e, b, mirrored, self.after_p(x, e, above))
+    }
+
+    /// `reach` for light leaving `p` on side `out`.
+    #[inline]
+    fn reach_on(&self, e: Vec3, b: Vec3, mirrored: bool, out: bool) -> f32 {
+        if mirrored {
+            (1.0 - self.g1(e, true, out)) * self.g1(b, false, out)
+        } else {
+            self.g1(e, true, out)
+        }
+    }
+
+    /// The facets light from `a` on side `above` first scatters on `p` from: `a` itself with
+    /// probability `lambda_p`, else its mirror image (light that met `t` first goes down and
+    /// must meet `p`; never from behind `p`, where the two-facet model has no light).
+    #[inline]
+    fn starts(&self, a: Vec3, above: bool) -> [(Vec3, f32); 2] {
+        let lp = self.lambda_p(a, above);
+        let at = self.mirror(a);
+        let kt = if self.lambda_p(at, above) > 0.0 {
+            1.0 - lp
+        } else {
+            0.0
+        };
+        [(a, lp), (at, kt)]
+    }
+
     /// Next-event terms at a scattering on `p` of light from `x` (stack frame) on side
     /// `above`: leave towards `b` at once, or after one mirror bounce.
     fn next_event(&self, s: &impl Facet, x: Vec3, b: Vec3, above: bool) -> Rgb {
         let f = &self.frame;
         let mut sum = Rgb::ZERO;
-        let out = self.after_p(x, b, above);
-        let g = self.g1(b, true, out);
-        if g > 0.0 {
-            sum += s.fc(f.to_local(x), f.to_local(b)) * g;
-        }
-        let bt = self.mirror(b);
-        let out = self.after_p(x, bt, above);
-        let k = (1.0 - self.g1(bt, true, out)) * self.g1(b, false, out);
-        if k > 0.0 {
-            sum += s.fc(f.to_local(x), f.to_local(bt)) * k;
+        for (e, mirrored) in [(b, false), (self.mirror(b), true)] {
+            let k = self.reach(x, e, b, mirrored, above);
+            if k > 0.0 {
+                sum += s.fc(f.to_local(x), f.to_local(e)) * k;
+            }
         }
         sum
     }
 
-    /// The walk: `score(x, above, beta)` is called at every scattering on `p` (light from
-    /// `x` on side `above`, throughput `beta` before it); returns the escaping direction and
-    /// throughput, or None.
+    /// The walk from `a`: `score(x, above, beta)` is called at every scattering on `p` (light
+    /// from `x` on side `above`, throughput `beta` before it); returns the escaping direction
+    /// and throughput, or None.
     fn walk(
         &self,
         a: Vec3,
         s: &impl Facet,
+        score: impl FnMut(Vec3, bool, Rgb),
+    ) -> Option<(Vec3, Rgb)> {
+        let above = a.z > 0.0;
+        let [(_, lp), (at, kt)] = self.starts(a, above);
+        if s.uniform() < lp {
+            self.walk_from(a, above, Rgb::ONE, s, score)
+        } else if kt > 0.0 {
+            self.walk_from(at, above, Rgb::ONE, s, score)
+        } else {
+            None
+        }
+    }
+
+    /// The walk from a scattering on `p` of light from `x` on side `above` with throughput
+    /// `beta`.
+    fn walk_from(
+        &self,
+        mut x: Vec3,
+        mut above: bool,
+        mut beta: Rgb,
+        s: &impl Facet,
         mut score: impl FnMut(Vec3, bool, Rgb),
     ) -> Option<(Vec3, Rgb)> {
         let f = &self.frame;
-        let mut above = a.z > 0.0;
-        // `x`: where light arrives from at the next facet; `on_t`: that facet is t.
-        let mut x = a;
-        let mut on_t = !(s.uniform() < self.lambda_p(a, above));
-        let mut beta = Rgb::ONE;
         for _ in 0..MAX_BOUNCES {
-            if on_t {
-                // The mirror: out along y, then escape or meet p.
-                let y = -self.mirror(x);
-                if s.uniform() < self.g1(y, false, above) {
-                    return Some((y, beta));
-                }
-                x = -y;
-                on_t = false;
-                continue;
-            }
             score(x, above, beta);
             let (ly, w) = s.draw(f.to_local(x))?;
             let y = f.from_local(ly);
             beta *= w;
-            above = self.after_p(x, y, above);
-            if s.uniform() < self.g1(y, true, above) {
-                return Some((y, beta));
+            let (x1, side, m) = self.via_t(x, y, above);
+            // Escape (from p, or from t after the mirror bounce) unless light meets p again.
+            if !(s.uniform() < m) {
+                let out = self.after_p(x, y, above);
+                return if s.uniform() * (1.0 - m) < self.g1(y, true, out) {
+                    Some((y, beta))
+                } else {
+                    Some((self.mirror(y), beta))
+                };
             }
             let q = beta.max_element();
             if q < 0.25 {
@@ -186,18 +244,117 @@ impl Tilt {
                 }
                 beta /= q;
             }
-            x = -y;
-            on_t = true;
+            (x, above) = (x1, side);
         }
         None
     }
 
-    /// Unbiased estimate of the projected BSDF from `a` to `b` (stack frame).
+    /// Unbiased estimate of the projected BSDF from `a` to `b` (stack frame). Single scattering
+    /// on `p` is summed over both first facets. Paths that scatter twice on `p` (a mirror
+    /// bounce between) come from both ends, weighted by the balance heuristic: from `a`, the
+    /// walk draws the middle direction from the first scattering; from `b`, `draw_exact` draws
+    /// it from the last one. Into narrow lobes either end alone has a heavy tail (a relative
+    /// variance per call of up to 10^3-10^4 at alpha 0.02; one lobe drawn, the other's peak
+    /// hit rarely). Later scatterings come from the walk alone.
     pub fn eval(&self, a: Vec3, b: Vec3, s: &impl Facet) -> Rgb {
+        let f = &self.frame;
+        let above = a.z > 0.0;
+        let starts = self.starts(a, above);
+        let ends = [(b, false), (self.mirror(b), true)];
+        let mut sum = self.once(s, starts, b, above);
+        // Density of the walk reaching the second scattering through the middle direction
+        // `y`: the first facet's probability, the draw's density and the chance of meeting `p`
+        // again.
+        let from_a =
+            |k0: f32, x0: Vec3, y: Vec3, m: f32| k0 * s.pdf(f.to_local(x0), f.to_local(y)) * m;
+        // From `b`: the last scattering's direction of arrival drawn from each end.
+        for (e, mirrored) in ends {
+            // Light reaches `b` only from its own side (no draw where it cannot).
+            if !(self.reach_on(e, b, mirrored, b.z > 0.0) > 0.0) {
+                continue;
+            }
+            let le = f.to_local(e);
+            let Some((lx, pb)) = s.draw_exact(le) else {
+                continue;
+            };
+            let x1 = f.from_local(lx);
+            let y = -self.mirror(x1);
+            for (x0, k0) in starts {
+                if !(k0 > 0.0) {
+                    continue;
+                }
+                let (_, side, m) = self.via_t(x0, y, above);
+                let k = if m > 0.0 {
+                    self.reach(x1, e, b, mirrored, side)
+                } else {
+                    0.0
+                };
+                if !(k > 0.0) || !(pb > 0.0) {
+                    continue;
+                }
+                let w = 1.0 / (pb + from_a(k0, x0, y, m));
+                sum += s.fc(f.to_local(x0), f.to_local(y)) * s.fc(lx, le) * (k0 * m * k * w);
+            }
+        }
+        // From `a`: the walk, its second scattering weighted against the draws from `b`.
+        let [(_, lp), (at, kt)] = starts;
+        let (x0, k0) = if s.uniform() < lp { (a, lp) } else { (at, kt) };
+        if !(k0 > 0.0) {
+            return sum;
+        }
+        let Some((ly, beta)) = s.draw(f.to_local(x0)) else {
+            return sum;
+        };
+        let y = f.from_local(ly);
+        let (x1, side, m) = self.via_t(x0, y, above);
+        if !(s.uniform() < m) {
+            return sum;
+        }
+        let qa = from_a(k0, x0, y, m);
+        let lx = f.to_local(x1);
+        for (e, mirrored) in ends {
+            let k = self.reach(x1, e, b, mirrored, side);
+            if k > 0.0 {
+                let le = f.to_local(e);
+                let w = qa / (qa + s.pdf(le, lx));
+                sum += beta * s.fc(lx, le) * (k * w);
+            }
+        }
+        let mut second = true;
+        self.walk_from(x1, side, beta, s, |x, above, beta| {
+            if !std::mem::take(&mut second) {
+                sum += beta * self.next_event(s, x, b, above);
+            }
+        });
+        sum
+    }
+
+    /// The walk's plain estimate (next-event terms at every scattering on `p`, no MIS): the
+    /// reference `eval` is tested against.
+    #[cfg(test)]
+    pub(crate) fn eval_by_walk(&self, a: Vec3, b: Vec3, s: &impl Facet) -> Rgb {
         let mut sum = Rgb::ZERO;
         self.walk(a, s, |x, above, beta| {
             sum += beta * self.next_event(s, x, b, above);
         });
+        sum
+    }
+
+    /// The paths that scatter once on `p` (exact).
+    #[cfg(test)]
+    pub(crate) fn eval_once(&self, a: Vec3, b: Vec3, s: &impl Facet) -> Rgb {
+        let above = a.z > 0.0;
+        self.once(s, self.starts(a, above), b, above)
+    }
+
+    /// The next-event terms of the first scattering on `p`, summed over the first facets.
+    fn once(&self, s: &impl Facet, starts: [(Vec3, f32); 2], b: Vec3, above: bool) -> Rgb {
+        let mut sum = Rgb::ZERO;
+        for (x0, k0) in starts {
+            if k0 > 0.0 {
+                sum += self.next_event(s, x0, b, above) * k0;
+            }
+        }
         sum
     }
 

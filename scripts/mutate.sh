@@ -23,7 +23,9 @@ results=$scratch/results.txt
 : >>"$results"
 say() { echo "$*" | tee -a "$results"; }
 test_args=()
-for t in $tests; do test_args+=(--test "$t"); done
+# "lib" names the library's unit tests.
+targ() { if [ "$1" = lib ]; then echo --lib; else echo "--test $1"; fi; }
+for t in $tests; do test_args+=($(targ "$t")); done
 
 dirty=$(git diff --quiet HEAD -- src tests || echo ", with uncommitted changes")
 say "# $(date -u '+%F %H:%M') UTC, at $(git rev-parse --short HEAD)$dirty"
@@ -58,7 +60,7 @@ for p in "${patches[@]}"; do
     only=$(sed -n 's/^Tests: *//p' "$p" | head -1)
     if [ -n "$only" ] && [ -z "${LAYERED_MUTANT_TESTS:-}" ]; then
         args=()
-        for t in $only; do args+=(--test "$t"); done
+        for t in $only; do args+=($(targ "$t")); done
     fi
     start=$(date +%s)
     (cd "$copy" && CARGO_TARGET_DIR=$scratch/target nice cargo test --no-fail-fast \
@@ -70,7 +72,8 @@ for p in "${patches[@]}"; do
         continue
     fi
     # "test NAME ... FAILED" lines, prefixed with the binary they ran in.
-    caught=$(awk '/Running tests\//{split($2,a,"/"); bin=a[2]; sub(/\.rs$/,"",bin)}
+    caught=$(awk '/Running unittests src\/lib.rs/{bin="lib"}
+                  /Running tests\//{split($2,a,"/"); bin=a[2]; sub(/\.rs$/,"",bin)}
                   / \.\.\. FAILED$/{print bin "::" $2}' "$log" | sort -u | tr '\n' ' ')
     if [ -n "$caught" ]; then
         say "$name: caught (${secs} s) by $caught"

@@ -220,6 +220,32 @@ fn host_builds_with_warnings_as_errors() {
 }
 
 #[test]
+fn stratified_samples_hold_at_every_sample_count() {
+    // tests/c/qmc.c checks the host's shuffled, scrambled Sobol pairs (pt.h).
+    let dir = scratch("qmc");
+    let bin = dir.join("qmc");
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let out = Command::new(cc)
+        .args(["-O2", "-Wall", "-Wextra", "-Werror", "-o"])
+        .arg(&bin)
+        .arg(root().join("tests/c/qmc.c"))
+        .arg("-I")
+        .arg(root().join("c_examples/pathtracer"))
+        .arg("-I")
+        .arg(root().join("include"))
+        .arg("-lm")
+        .output()
+        .expect("cannot run the C compiler");
+    assert!(
+        out.status.success(),
+        "{}",
+        describe("cc tests/c/qmc.c", &out)
+    );
+    let out = run(&bin, &[]);
+    assert!(out.status.success(), "{}", describe("tests/c/qmc.c", &out));
+}
+
+#[test]
 fn small_render_is_deterministic_across_thread_counts() {
     let dir = scratch("determinism");
     let mut images = Vec::new();

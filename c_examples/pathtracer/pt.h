@@ -65,6 +65,75 @@ static inline uint64_t rng_u64(Rng *r) {
 }
 static inline float rng_float(Rng *r) { return (float)(rng_u64(r) >> 40) * (1.0f / 16777216.0f); }
 
+/* ---- stratified samples --------------------------------------------------------------------
+ * A camera path's 2D decisions (the pixel position, then at every bounce the light sample's
+ * point, the light and BSDF lobe choices, the BSDF sampler's direction) each take the next
+ * pair of a shuffled, scrambled Sobol sequence (after Burley 2020): pair k of sample i is
+ * point s_k(i) of the first two Sobol dimensions, a (0,2)-sequence (the first 2^m points put
+ * one point in each of the 2^m elementary boxes, for every m), with s_k a nested permutation of
+ * the sample indices that maps the first 2^m indices onto an aligned block of 2^m points (the
+ * same stratification) in an order independent of the other pairs', and each coordinate
+ * randomised by nested uniform (Owen) scrambling. Both use a hash whose steps only let a bit
+ * change the bits above it, on the bit-reversed value (Laine and Karras 2011). Keyed by (image
+ * seed, pixel), so any number of samples, added in passes, stays stratified and unbiased: a
+ * pixel crossed by an edge converges at about n^-1.5 instead of n^-1, and so do smooth soft
+ * shadows and glossy reflections. */
+
+static inline uint32_t reverse32(uint32_t x) {
+    x = ((x >> 1) & 0x55555555u) | ((x & 0x55555555u) << 1);
+    x = ((x >> 2) & 0x33333333u) | ((x & 0x33333333u) << 2);
+    x = ((x >> 4) & 0x0f0f0f0fu) | ((x & 0x0f0f0f0fu) << 4);
+    x = ((x >> 8) & 0x00ff00ffu) | ((x & 0x00ff00ffu) << 8);
+    return (x >> 16) | (x << 16);
+}
+
+/* Sobol point i in its first two dimensions, as 32-bit fractions: the van der Corput sequence,
+ * and the dimension of the polynomial x + 1 (direction numbers v_k = v_(k-1) ^ (v_(k-1) >> 1)). */
+static inline void sobol2(uint32_t i, uint32_t *x, uint32_t *y) {
+    *x = reverse32(i);
+    uint32_t s = 0, v = 1u << 31;
+    for (; i; i >>= 1, v ^= v >> 1)
+        if (i & 1u) s ^= v;
+    *y = s;
+}
+
+/* Nested uniform scrambling of a 32-bit fraction. Adding, multiplying by an odd number and
+ * xor-ing with a multiple by an even number are bijections in which bit k depends only on bits
+ * 0..k; applied to the reversed fraction, each digit's permutation depends only on the digits
+ * above it, as Owen's scrambling requires. On a sample index (not a fraction) the same map
+ * keeps every aligned block of 2^m indices together. */
+static inline uint32_t owen_scramble(uint32_t x, uint32_t seed) {
+    x = reverse32(x);
+    x += seed;
+    x ^= x * 0x3c6ef372u;
+    x *= (seed >> 15) | 1u;
+    x ^= x * 0x7f4a7c16u;
+    x += seed >> 9;
+    x ^= x * 0xa54ff53au;
+    return reverse32(x);
+}
+
+typedef struct {
+    uint64_t key;   /* (image seed, pixel) */
+    uint32_t index; /* the pixel's sample index */
+    uint32_t pair;  /* pairs drawn so far */
+} Qmc;
+
+static inline Qmc qmc_for(uint64_t seed, uint64_t pixel, uint32_t index) {
+    Qmc q = {mix64(seed ^ mix64(pixel + 0x2545f4914f6cdd1dULL)), index, 0};
+    return q;
+}
+
+/* The path's next pair of stratified uniforms, in [0, 1). */
+static inline void qmc_2d(Qmc *q, float *u, float *v) {
+    uint64_t h1 = mix64(q->key + 2u * q->pair), h2 = mix64(q->key + 2u * q->pair + 1u);
+    q->pair++;
+    uint32_t x, y;
+    sobol2(owen_scramble(q->index, (uint32_t)h1), &x, &y);
+    *u = (float)(owen_scramble(x, (uint32_t)(h1 >> 32)) >> 8) * (1.0f / 16777216.0f);
+    *v = (float)(owen_scramble(y, (uint32_t)h2) >> 8) * (1.0f / 16777216.0f);
+}
+
 /* ---- scene ---------------------------------------------------------------------------------- */
 
 enum { TEX_UNUSED = 0, TEX_COLOR, TEX_LINEAR, TEX_NORMAL };

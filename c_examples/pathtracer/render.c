@@ -16,7 +16,9 @@
  * the render carries on, and main() reports the count and exits with status 2.
  *
  * Every pixel sample owns a random stream keyed by (seed, pixel, sample index), and each library
- * call gets its seed from that stream, so the image is the same for any number of threads. */
+ * call gets its seed from that stream, so the image is the same for any number of threads. Its
+ * position in the pixel and every bounce's light and BSDF samples are stratified instead
+ * (`Qmc` in pt.h: pairs of a shuffled, scrambled Sobol sequence). */
 #define _POSIX_C_SOURCE 200809L
 #include <pthread.h>
 #include <stdatomic.h>
@@ -246,11 +248,11 @@ static float bsdf_pdf(Job *j, const LayeredBsdf *lb, vec3 wi, vec3 wo, uint64_t 
 }
 
 /* Samples a direction from `wi`; 0 when there is none (absorbed). */
+/* `u`: the sampler's first three uniforms (stratified by the caller). */
 static int bsdf_sample(Job *j, const Hit *h, const LayeredShadingPoint *sp, const LayeredBsdf *lb,
-                       vec3 wi, Rng *rng, vec3 *wo, vec3 *weight, float *pdf) {
+                       vec3 wi, Rng *rng, const float u[3], vec3 *wo, vec3 *weight, float *pdf) {
     if (j->o->lambert) {
-        float u1 = rng_float(rng), u2 = rng_float(rng);
-        *wo = cosine_sample(u1, u2);
+        *wo = cosine_sample(u[0], u[1]);
         *weight = lambert_albedo(j, h, sp);
         *pdf = wo->z / PI_F;
         return wi.z > 0 && wo->z > 0;
@@ -258,7 +260,7 @@ static int bsdf_sample(Job *j, const Hit *h, const LayeredShadingPoint *sp, cons
     float a[3] = {wi.x, wi.y, wi.z};
     LayeredSample smp;
     memset(&smp, 0, sizeof smp);
-    LayeredStatus st = layered_bsdf_sample(lb, a, rng_u64(rng), &smp);
+    LayeredStatus st = layered_bsdf_sample_ex(lb, a, rng_u64(rng), u, &smp);
     if (st != LAYERED_STATUS_OK) {
         lib_error(j, st, "layered_bsdf_sample");
         return 0;
@@ -285,7 +287,9 @@ static vec3 offset(const Job *j, const Hit *h, vec3 dir) {
     return vadd(h->p, vscale(h->ng, vdot(dir, h->ng) > 0 ? e : -e));
 }
 
-static vec3 trace(Job *j, LayeredBsdf *lb, vec3 org, vec3 dir, Rng *rng) {
+/* `qmc`: the path's stratified uniforms (three pairs per bounce); `rng`: the library calls' seeds
+ * and the roulette. */
+static vec3 trace(Job *j, LayeredBsdf *lb, vec3 org, vec3 dir, Rng *rng, Qmc *qmc) {
     const Scene *s = j->s;
     vec3 L = v3(0, 0, 0), beta = v3(1, 1, 1);
     float prev_pdf = 0.0f;
@@ -330,9 +334,15 @@ static vec3 trace(Job *j, LayeredBsdf *lb, vec3 org, vec3 dir, Rng *rng) {
         vec3 wo_w = vscale(dir, -1.0f);
         vec3 wo = to_local(&h, wo_w);
 
+        /* This bounce's stratified uniforms: the light sample's point, the light and BSDF
+         * lobe choices, the BSDF sampler's direction. */
+        float u1, u2, ul, ub[3];
+        qmc_2d(qmc, &u1, &u2);
+        qmc_2d(qmc, &ul, &ub[2]);
+        qmc_2d(qmc, &ub[0], &ub[1]);
+
         /* Next-event estimation. */
         if (s->nlights || s->has_env) {
-            float ul = rng_float(rng), u1 = rng_float(rng), u2 = rng_float(rng);
             uint64_t seed_eval = rng_u64(rng), seed_pdf = rng_u64(rng);
             vec3 wl_w = v3(0, 0, 0), Le = v3(0, 0, 0);
             float pl = 0.0f, maxt = INFINITY;
@@ -384,7 +394,7 @@ static vec3 trace(Job *j, LayeredBsdf *lb, vec3 org, vec3 dir, Rng *rng) {
         /* BSDF sampling: continue the path. */
         vec3 nwo, weight;
         float pdf;
-        if (!bsdf_sample(j, &h, &sp, lb, wo, rng, &nwo, &weight, &pdf)) break;
+        if (!bsdf_sample(j, &h, &sp, lb, wo, rng, ub, &nwo, &weight, &pdf)) break;
         vec3 nd = vnorm(to_world(&h, nwo));
         /* A direction on the other side of the geometry than the shading frame says: drop it. */
         if ((nwo.z > 0.0f) != (vdot(nd, h.ng) > 0.0f)) break;
@@ -421,11 +431,13 @@ static void *worker(void *arg) {
             double *acc = &j->accum[3 * pixel];
             for (int smp = j->s0; smp < j->s1; smp++) {
                 Rng rng = rng_for(o->seed, pixel, (uint64_t)smp);
-                float jx = rng_float(&rng), jy = rng_float(&rng);
+                Qmc q = qmc_for(o->seed, pixel, (uint32_t)smp);
+                float jx, jy;
+                qmc_2d(&q, &jx, &jy);
                 float px = (2.0f * ((float)x + jx) / (float)o->width - 1.0f) * j->tan_half * aspect;
                 float py = (1.0f - 2.0f * ((float)y + jy) / (float)o->height) * j->tan_half;
                 vec3 dir = vnorm(vadd(j->cam_fwd, vadd(vscale(j->cam_right, px), vscale(j->cam_up, py))));
-                vec3 L = trace(j, lb, o->cam_pos, dir, &rng);
+                vec3 L = trace(j, lb, o->cam_pos, dir, &rng, &q);
                 if (!vfinite(L)) {
                     atomic_fetch_add(&j->nonfinite, 1);
                     continue;

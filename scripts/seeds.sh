@@ -17,7 +17,8 @@ mkdir -p "$out"
 report=$PWD/$out/report.tsv
 : >"$report"
 args=()
-for t in $tests; do args+=(--test "$t"); done
+# "lib" names the library's unit tests.
+for t in $tests; do if [ "$t" = lib ]; then args+=(--lib); else args+=(--test "$t"); fi; done
 failed=0
 for k in $(seq 0 "$n"); do
     if LAYERED_TEST_SEED_OFFSET=$k LAYERED_TEST_REPORT=$report \

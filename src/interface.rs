@@ -1246,7 +1246,13 @@ mod tests {
                 };
                 drawn += 1;
                 let want = it.eval(s.dir, u) / s.pdf;
-                assert!(close(s.ratio, want, 1e-3), "{name}: {} vs {want}", s.ratio);
+                assert!(
+                    close(s.ratio, want, 1e-3),
+                    "{name}: {} vs {want} at {:?} pdf {}",
+                    s.ratio,
+                    s.dir,
+                    s.pdf
+                );
                 assert!((s.pdf - it.pdf_transmission(u, s.dir)).abs() <= 1e-3 * s.pdf);
             }
             assert!(drawn > 1000, "{name}: {drawn} steps of 2000");

@@ -279,6 +279,8 @@ impl Tilt {
             };
             let x1 = f.from_local(lx);
             let y = -self.mirror(x1);
+            // The last scattering's value, shared by both first facets (taken once).
+            let mut last = None;
             for (x0, k0) in starts {
                 if !(k0 > 0.0) {
                     continue;
@@ -293,7 +295,8 @@ impl Tilt {
                     continue;
                 }
                 let w = 1.0 / (pb + from_a(k0, x0, y, m));
-                sum += s.fc(f.to_local(x0), f.to_local(y)) * s.fc(lx, le) * (k0 * m * k * w);
+                let fe = *last.get_or_insert_with(|| s.fc(lx, le));
+                sum += s.fc(f.to_local(x0), f.to_local(y)) * fe * (k0 * m * k * w);
             }
         }
         // From `a`: the walk, its second scattering weighted against the draws from `b`.

@@ -885,29 +885,28 @@ impl Interface {
 /// The interface's BSDF on the facet `p` of its normal map's microsurface (tilted frame).
 struct OnP<'a>(&'a Interface);
 
+impl OnP<'_> {
+    /// `sample_local` (the walk's sampler, or with `exact` the closed-form one) from the
+    /// walks' own stream.
+    fn sample(&self, x: Vec3, exact: bool) -> Option<(Vec3, Rgb, f32)> {
+        let r = &self.0.rng;
+        let u = [r.uniform(), r.uniform(), r.uniform()];
+        if self.0.smooth {
+            return None;
+        }
+        self.0.sample_local(x, u, exact, BY_FRESNEL)
+    }
+}
+
 impl normal_map::Facet for OnP<'_> {
     fn fc(&self, x: Vec3, y: Vec3) -> Rgb {
         self.0.eval_local(x, y)
     }
     fn draw(&self, x: Vec3) -> Option<(Vec3, Rgb)> {
-        let r = &self.0.rng;
-        let u = [r.uniform(), r.uniform(), r.uniform()];
-        if self.0.smooth {
-            return None;
-        }
-        self.0
-            .sample_local(x, u, false, BY_FRESNEL)
-            .map(|(y, w, _)| (y, w))
+        self.sample(x, false).map(|(y, w, _)| (y, w))
     }
     fn draw_exact(&self, x: Vec3) -> Option<(Vec3, f32)> {
-        let r = &self.0.rng;
-        let u = [r.uniform(), r.uniform(), r.uniform()];
-        if self.0.smooth {
-            return None;
-        }
-        self.0
-            .sample_local(x, u, true, BY_FRESNEL)
-            .map(|(y, _, pdf)| (y, pdf))
+        self.sample(x, true).map(|(y, _, pdf)| (y, pdf))
     }
     fn pdf(&self, x: Vec3, y: Vec3) -> f32 {
         self.0.pdf_local(x, y)

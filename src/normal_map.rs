@@ -201,13 +201,18 @@ impl Tilt {
         score: impl FnMut(Vec3, bool, Rgb),
     ) -> Option<(Vec3, Rgb)> {
         let above = a.z > 0.0;
-        let [(_, lp), (at, kt)] = self.starts(a, above);
+        let (x0, _) = self.pick_start(self.starts(a, above), s)?;
+        self.walk_from(x0, above, Rgb::ONE, s, score)
+    }
+
+    /// One of `starts` drawn by its probability (None: light that cannot meet `p`).
+    #[inline]
+    fn pick_start(&self, starts: [(Vec3, f32); 2], s: &impl Facet) -> Option<(Vec3, f32)> {
+        let [(a, lp), (at, kt)] = starts;
         if s.uniform() < lp {
-            self.walk_from(a, above, Rgb::ONE, s, score)
-        } else if kt > 0.0 {
-            self.walk_from(at, above, Rgb::ONE, s, score)
+            Some((a, lp))
         } else {
-            None
+            (kt > 0.0).then_some((at, kt))
         }
     }
 
@@ -274,7 +279,7 @@ impl Tilt {
                 continue;
             }
             let le = f.to_local(e);
-            let Some((lx, pb)) = s.draw_exact(le) else {
+            let Some((lx, pb)) = s.draw_exact(le).filter(|d| d.1 > 0.0) else {
                 continue;
             };
             let x1 = f.from_local(lx);
@@ -291,7 +296,7 @@ impl Tilt {
                 } else {
                     0.0
                 };
-                if !(k > 0.0) || !(pb > 0.0) {
+                if !(k > 0.0) {
                     continue;
                 }
                 let w = 1.0 / (pb + from_a(k0, x0, y, m));
@@ -300,11 +305,9 @@ impl Tilt {
             }
         }
         // From `a`: the walk, its second scattering weighted against the draws from `b`.
-        let [(_, lp), (at, kt)] = starts;
-        let (x0, k0) = if s.uniform() < lp { (a, lp) } else { (at, kt) };
-        if !(k0 > 0.0) {
+        let Some((x0, k0)) = self.pick_start(starts, s) else {
             return sum;
-        }
+        };
         let Some((ly, beta)) = s.draw(f.to_local(x0)) else {
             return sum;
         };

@@ -599,7 +599,18 @@ impl Chain {
     }
 
     /// Link `k`, or None when the chain is broken above it (total internal reflection).
+    /// Inline for the links drawn already (every vertex asks for its gap's link).
+    #[inline]
     fn get(&mut self, stack: &Stack, exit: Exit, k: usize) -> Option<Link> {
+        match self.links.get(k) {
+            Some(l) => (l.a != Rgb::ZERO).then_some(*l),
+            None => self.extend(stack, exit, k),
+        }
+    }
+
+    /// `get` for a link not drawn yet: the chain is extended down to it.
+    #[inline(never)]
+    fn extend(&mut self, stack: &Stack, exit: Exit, k: usize) -> Option<Link> {
         while self.links.len() <= k {
             let k1 = self.links.len();
             let prev = *self.links.last()?;
@@ -915,17 +926,25 @@ fn four_weights(p1: f32, pc: f32, pf: f32, pr: f32, x: f32) -> [f32; 4] {
 /// slab `from` (or the whole gap): where the walk crosses them it survives a collision only by
 /// chance, with probability about `exp(-depth / |cos|)` (see `crossing`).
 fn scattering_depth(stack: &Stack, g: usize, from: Option<(usize, f32)>) -> f32 {
-    if from.is_none() {
+    let Some((slab, z)) = from else {
         return stack.gaps[g].scattering_depth;
+    };
+    // One slab (the common gap): the loop below without its bookkeeping, the same arithmetic.
+    if let [s] = stack.slabs_of(g) {
+        return if s.scatters && slab == 0 {
+            s.sigma_t.element_sum() / 3.0 * (s.thickness - z).max(0.0)
+        } else {
+            0.0
+        };
     }
     let mut tau = 0.0;
     let mut top = 0.0;
     for (i, s) in stack.slabs_of(g).iter().enumerate() {
         let bottom = top + s.thickness;
-        let part = match from {
-            Some((slab, _)) if i < slab => 0.0,
-            Some((slab, z)) if i == slab => (bottom - z).max(0.0),
-            _ => s.thickness,
+        let part = match i.cmp(&slab) {
+            std::cmp::Ordering::Less => 0.0,
+            std::cmp::Ordering::Equal => (bottom - z).max(0.0),
+            std::cmp::Ordering::Greater => s.thickness,
         };
         if s.scatters {
             tau += s.sigma_t.element_sum() / 3.0 * part;
@@ -1012,11 +1031,10 @@ struct Camera {
     /// Value from the collision to the exit over `p_c`, without the light side's factors.
     v: Rgb,
     p_c: f32,
-    /// Extinction along `d` and along the link, the link direction, the exit boundary depth.
+    /// Extinction along `d` and along the link, the link direction.
     sigma_d: f32,
     sigma_u: f32,
     u: Vec3,
-    boundary: f32,
 }
 
 impl Camera {
@@ -1050,7 +1068,6 @@ impl Camera {
         if !(sigma_u > 0.0) || !peaked {
             return None;
         }
-        let boundary = if exit.top { 0.0 } else { slab.thickness };
         // The walk's weights depend on the path only, so they apply whether or not this
         // call's camera vertex exists (`v = 0` when its flight leaves the slab).
         let mut cam = Camera {
@@ -1062,7 +1079,6 @@ impl Camera {
             sigma_d: 0.0,
             sigma_u,
             u,
-            boundary,
         };
         // Depth from the exit boundary by free flight along -u.
         let t = -(1.0 - rng.uniform()).ln() / sigma_u;
@@ -1104,10 +1120,28 @@ impl Camera {
     /// The weight of the walk's own collision at depth `z` of the camera's gap, arrived at along
     /// `dir` from a vertex at depth `zx` that sampled `dir` with density `px`.
     #[inline]
-    fn walk_weight(&self, slab: &crate::medium::Slab, z: f32, dir: Vec3, zx: f32, px: f32) -> f32 {
+    /// `phase` and `t` are the phase function towards the link and the transmittance along it
+    /// to the exit boundary, which the walk's connection to the chain has computed already
+    /// (the camera's gap is one grey slab, so `t` is the flight's survival along `-u`; a
+    /// Henyey-Greenstein phase is symmetric, an SGGX one is evaluated the other way round).
+    #[allow(clippy::too_many_arguments)]
+    fn walk_weight(
+        &self,
+        slab: &crate::medium::Slab,
+        z: f32,
+        dir: Vec3,
+        zx: f32,
+        px: f32,
+        phase: f32,
+        t: f32,
+    ) -> f32 {
         let (_, collide) = grey_flight(slab.sigma_t_along(dir).x, z - zx, dir.z.abs());
-        let (_, q) = grey_flight(self.sigma_u, z - self.boundary, self.u.z.abs());
-        power(px * collide, q * slab.phase(self.u, -dir))
+        let q = self.sigma_u * t / self.u.z.abs();
+        let phase = match slab.phase {
+            crate::medium::Phase::Hg(_) => phase,
+            crate::medium::Phase::Sggx(_) => slab.phase(self.u, -dir),
+        };
+        power(px * collide, q * phase)
     }
 }
 
@@ -1283,6 +1317,15 @@ pub fn light_path(
         let g = stack.interfaces[1].ggx;
         (g.ax * g.ay).sqrt() < NARROW_ALPHA
     };
+    // Whether the crossing factor of gap 1 (`crossing`) is the gap's own transmittance: every
+    // slab there scatters and is grey, so the three-way weights of a medium vertex reuse the
+    // transmittance of its connection instead of a second exponential.
+    let grey_gap1 = tw_medium
+        && !stack.gaps[1].anisotropic
+        && stack
+            .slabs_of(1)
+            .iter()
+            .all(|s| s.scatters && s.sigma_t.x == s.sigma_t.y && s.sigma_t.x == s.sigma_t.z);
     chain.n1 = exit_samples(stack, exit, tw);
     let refl = if tw {
         Reflected::new(stack, &mut chain, exit, rng)
@@ -1346,11 +1389,14 @@ pub fn light_path(
                     f += beta_flight * v;
                 } else if let Some(l) = chain.get(stack, exit, exit.k(pos.gap)) {
                     let t = stack.transmittance_from(&at, l.u);
+                    let ph = slab.phase(-dir, l.u);
                     let w = match (in_cam, cam_prev) {
-                        (Some(c), Some((zx, px))) => c.walk_weight(slab, pos.z, dir, zx, px),
+                        (Some(c), Some((zx, px))) => {
+                            c.walk_weight(slab, pos.z, dir, zx, px, ph, t.x)
+                        }
                         _ => 1.0,
                     };
-                    f += beta * slab.phase(-dir, l.u) * t * l.a * w;
+                    f += beta * ph * t * l.a * w;
                     if let Some((m, mirror)) = l.mirror {
                         let t = stack.transmittance_from(&at, m);
                         f += beta * slab.phase(-dir, m) * t * mirror * l.a;
@@ -1359,13 +1405,18 @@ pub fn light_path(
                 // The three-way weights are a function of the path, so they apply whether or
                 // not this call's reflected link exists.
                 let in_gap1 = tw_medium && pos.gap == 1;
+                let depth = if in_gap1 {
+                    scattering_depth(stack, 1, Some((pos.slab as usize, pos.z)))
+                } else {
+                    0.0
+                };
                 if let (true, Some(r)) = (in_gap1, refl) {
                     // Down to the interface below along the reflected link.
                     let d = -r.up;
                     let p = slab.phase(-dir, d);
                     let t = stack.transmittance_from(&at, d);
-                    let depth = scattering_depth(stack, 1, Some((pos.slab as usize, pos.z)));
-                    f += beta * p * t * r.a * r.weight(p * crossing(depth, d), 0.0);
+                    let cross = if grey_gap1 { t.x } else { crossing(depth, d) };
+                    f += beta * p * t * r.a * r.weight(p * cross, 0.0);
                 }
                 if let Some(c) = in_cam {
                     let px = slab.phase(-dir, c.d);
@@ -1383,7 +1434,6 @@ pub fn light_path(
                     cam_prev = Some((pos.z, p_new));
                 }
                 prev = if down_in_gap1 {
-                    let depth = scattering_depth(stack, 1, Some((pos.slab as usize, pos.z)));
                     Prev::DownFrom(p_new * crossing(depth, new_dir), 0.0)
                 } else {
                     Prev::Other

@@ -32,7 +32,8 @@
 //! **Exit samples**: over a gap that does not scatter, the chain draws `EXIT_SAMPLES`
 //! independent samples of its first link and every vertex of that gap connects to each with
 //! weight `1 / n` (a multi-sample MIS: the competing strategies count `n` times the chain's
-//! density); see `exit_samples`.
+//! density); see `exit_samples`. Under the three-way MIS (below) the base's first vertex
+//! connects to `EXIT_SAMPLES_THREE_WAY` of them (`connect_firsts_four`), later ones to one.
 //!
 //! **Beyond the paper** (for glossy bases under a rough top, where the paper's method loses to
 //! the bidirectional one): the chain link under the top is reflected backwards by the base
@@ -284,20 +285,27 @@ const EXIT_SAMPLES: usize = 3;
 /// a scattering gap (medium vertices connect too, each at a phase function and a
 /// transmittance per sample) 1.2-1.4x -> 0.9-1.2x, so one sample there (over the table's thin
 /// slab three samples gained 1.7x in G but cost the demo render 8% of its time, where the
-/// floor is that stack and the evaluation's noise is 2% of the image's). The three-way MIS
-/// weighs one link; a stochastic exit interface pays a walk per sample.
+/// floor is that stack and the evaluation's noise is 2% of the image's). Under the three-way
+/// MIS (`three_way`: off the base's peak) `EXIT_SAMPLES_THREE_WAY`, used at the first base
+/// vertex only (`connect_firsts_four`). A stochastic exit interface pays a walk per sample.
 fn exit_samples(stack: &Stack, exit: Exit, tw: bool) -> usize {
-    if tw || stack.n() < 2 {
+    if stack.n() < 2 {
         return 1;
     }
     let it = &stack.interfaces[exit.interface_of(1)];
     let scatters = stack.slabs_of(exit.gap(1)).iter().any(|s| s.scatters);
     if it.smooth || it.is_opaque() || it.stochastic() || scatters {
         1
+    } else if tw {
+        EXIT_SAMPLES_THREE_WAY
     } else {
         EXIT_SAMPLES
     }
 }
+
+/// Samples of the chain's first link under the three-way MIS over a clear gap (see
+/// `connect_firsts_four`).
+const EXIT_SAMPLES_THREE_WAY: usize = 2;
 
 /// Where light enters through the exit interface (reflection) over a gap with `n1 > 1` exit
 /// samples (`exit_samples`: no scattering there), the single bounce off the interface below
@@ -850,10 +858,11 @@ impl Reflected {
     }
 
     /// Weight of the backward-sampled strategy for a vertex sending light down along
-    /// `-up` with density `p_down` (and fourth-strategy density `x`).
+    /// `-up` with density `p_down` (and fourth-strategy density `x`), against a chain
+    /// connection of `n` samples.
     #[inline]
-    fn weight(&self, p_down: f32, x: f32) -> f32 {
-        four_weights(p_down, self.p_chain, self.p_fwd, self.p_rev, x)[2]
+    fn weight(&self, p_down: f32, x: f32, n: f32) -> f32 {
+        four_weights(p_down, self.p_chain, self.p_fwd, self.p_rev, x, n)[2]
     }
 }
 
@@ -909,10 +918,11 @@ fn fourth(p_top_rev: f32, p_base: f32, a: Vec3, depth1: f32) -> f32 {
 /// connection at the base, transmission connection at the top, the base sampled from the
 /// chain and connected to the source, and — when the source is a reflection under the top of
 /// light the base sent up, `x > 0` — the top sampled backwards too and connected to that
-/// base vertex; `x` is that strategy's density over the common factor of the others).
+/// base vertex; `x` is that strategy's density over the common factor of the others). The
+/// chain connection draws `n` samples there (`connect_firsts_four`), each of weight `[0] / n`.
 #[inline]
-fn four_weights(p1: f32, pc: f32, pf: f32, pr: f32, x: f32) -> [f32; 4] {
-    let (a, b, c) = (p1 * pc, p1 * pf, pc * pr);
+fn four_weights(p1: f32, pc: f32, pf: f32, pr: f32, x: f32, n: f32) -> [f32; 4] {
+    let (a, b, c) = (n * p1 * pc, p1 * pf, pc * pr);
     let d = c * x;
     let s = a + b + c + d;
     if s > 0.0 && s.is_finite() {
@@ -1000,6 +1010,46 @@ fn connect_firsts(
             continue;
         }
         let w = power(n * l.pdf, own(l.u));
+        if w > 0.0 {
+            f += it.eval(a, l.u) * l.a * (w / n);
+        }
+    }
+    f
+}
+
+/// `connect_firsts` at the first base vertex under the three-way MIS (light the entry sent
+/// down along `-a`; `source`: its direction's density and fourth-strategy factor): each of
+/// the chain's `n1` samples of link 1 weighed by `four_weights` with the chain strategy
+/// counted `n1` times (so are the other strategies' weights for paths whose bounce is that
+/// vertex: the entry's reflected link and the next top vertex's transmission connection);
+/// `pf(u)` is the base's density of `u` with its crossing factor, `pr(u)` the base's density
+/// of `a` sampled backwards from `u`. Off the base's peak over a clear gap the single bounce
+/// is the leading term and the spread of link 1 through the rough top much of its variance,
+/// as near the peak (`exit_samples`); later base vertices, whose light has bounced more,
+/// keep one sample. Measured on the bench (1 / (variance × instructions per path), against
+/// one sample, R/G/B): pbrt's coated conductor off-specular 0.97/1.16/1.23×, lacquered metal
+/// over a clear gap 0.97/1.18/1.23×, over an absorbing gap 0.97/1.15/1.21×, the teapot
+/// oblique 1.22/1.31/1.27× and off-specular 1.04/1.32/1.28×; three samples gained 1.15-1.42×
+/// in G/B but lost 0.91× in R (the metal's bright channel, whose light bounces most).
+#[allow(clippy::too_many_arguments)]
+fn connect_firsts_four(
+    stack: &Stack,
+    it: &Interface,
+    chain: &mut Chain,
+    exit: Exit,
+    a: Vec3,
+    source: (f32, f32),
+    pf: impl Fn(Vec3) -> f32,
+    pr: impl Fn(Vec3) -> f32,
+) -> Rgb {
+    let (p1, x) = source;
+    let n = chain.n1 as f32;
+    let mut f = Rgb::ZERO;
+    for l in chain.firsts(stack, exit) {
+        if l.a == Rgb::ZERO {
+            continue;
+        }
+        let w = four_weights(p1, l.pdf, pf(l.u), pr(l.u), x, n)[0];
         if w > 0.0 {
             f += it.eval(a, l.u) * l.a * (w / n);
         }
@@ -1327,6 +1377,10 @@ pub fn light_path(
             .iter()
             .all(|s| s.scatters && s.sigma_t.x == s.sigma_t.y && s.sigma_t.x == s.sigma_t.z);
     chain.n1 = exit_samples(stack, exit, tw);
+    // The chain connection's samples at the first base vertex under the three-way MIS (the
+    // walk's vertex 2: the gap under the top does not scatter when `n1 > 1`).
+    let n_first = if tw { chain.n1 as f32 } else { 1.0 };
+    let mut vertex = 0u32;
     let refl = if tw {
         Reflected::new(stack, &mut chain, exit, rng)
     } else {
@@ -1340,7 +1394,11 @@ pub fn light_path(
         // The entry's refraction connected to the reflected link.
         let top = &stack.interfaces[0];
         let d = -r.up;
-        let w = r.weight(top.pdf_transmission(wi, d) * crossing(depth1, d), 0.0);
+        let w = r.weight(
+            top.pdf_transmission(wi, d) * crossing(depth1, d),
+            0.0,
+            n_first,
+        );
         f += top.eval(wi, d) * stack.gap_transmittance(1, d) * r.a * w;
     }
     let mut beta = Rgb::ONE;
@@ -1352,7 +1410,7 @@ pub fn light_path(
     }
     let mut medium_vertices = 0u32;
     let weighted_medium_vertices = weighted_medium_vertices(stack);
-    let split = split_entry(stack, exit, chain.n1, wi, wo);
+    let split = split_entry(stack, exit, chain.n1, wi, wo).filter(|_| !tw);
     // Entry refractions that share the next chain connection (`split_entry`), and the
     // multiplicity that connection gives the walk's exit that competes with it.
     let mut shared = 1.0f32;
@@ -1381,6 +1439,7 @@ pub fn light_path(
                     rr_below = 1.0;
                 }
                 stats.vertices += 1;
+                vertex += 1;
                 let slab = &stack.slabs_of(pos.gap)[pos.slab as usize];
                 // The vertex, for the transmittances of both connections.
                 let at = stack.depth_at(pos.gap, pos.slab as usize, pos.z);
@@ -1416,7 +1475,7 @@ pub fn light_path(
                     let p = slab.phase(-dir, d);
                     let t = stack.transmittance_from(&at, d);
                     let cross = if grey_gap1 { t.x } else { crossing(depth, d) };
-                    f += beta * p * t * r.a * r.weight(p * cross, 0.0);
+                    f += beta * p * t * r.a * r.weight(p * cross, 0.0, 1.0);
                 }
                 if let Some(c) = in_cam {
                     let px = slab.phase(-dir, c.d);
@@ -1446,6 +1505,7 @@ pub fn light_path(
                     return f;
                 };
                 stats.vertices += 1;
+                vertex += 1;
                 let it: &Interface = &stack.interfaces[j];
                 let a = -dir;
                 let from_exit_side = exit.towards(a);
@@ -1459,7 +1519,22 @@ pub fn light_path(
                 let competing = std::mem::replace(&mut shared_exit, 1.0);
                 let shares = std::mem::replace(&mut shared, 1.0);
                 let made = std::mem::replace(&mut made_uncollided, Rgb::ZERO);
-                if !it.smooth && exit.k(eg) == 1 && chain.n1 > 1 && (from_exit_side || entering) {
+                let four_way = match prev {
+                    Prev::DownFrom(p1, x) if tw && j == 1 && from_exit_side => Some((p1, x)),
+                    _ => None,
+                };
+                if let Some((p1, x)) = four_way.filter(|_| n_first > 1.0 && vertex == 2) {
+                    // The first base vertex under a clear gap: the chain's samples of link 1.
+                    let pr = |u: Vec3| it.pdf(u, a);
+                    let pf = |u: Vec3| own(u) * crossing(depth1, u);
+                    f +=
+                        beta * connect_firsts_four(stack, it, &mut chain, exit, a, (p1, x), pf, pr);
+                } else if four_way.is_none()
+                    && !it.smooth
+                    && exit.k(eg) == 1
+                    && chain.n1 > 1
+                    && (from_exit_side || entering)
+                {
                     f += beta * connect_firsts(stack, it, &mut chain, exit, a, own, shares);
                     shared_exit = shares;
                 } else if !it.smooth && made != Rgb::ONE {
@@ -1470,7 +1545,7 @@ pub fn light_path(
                                 1.0
                             } else if let (true, 1, Prev::DownFrom(p1, x)) = (tw, j, prev) {
                                 let pf = own(l.u) * crossing(depth1, l.u);
-                                four_weights(p1, l.pdf, pf, it.pdf(l.u, a), x)[0]
+                                four_weights(p1, l.pdf, pf, it.pdf(l.u, a), x, 1.0)[0]
                             } else {
                                 link_weight(stack, &l, eg, own(l.u))
                             }
@@ -1481,7 +1556,11 @@ pub fn light_path(
                                 Prev::ExitReflection(p, _) if p == f32::INFINITY => 1.0,
                                 Prev::ExitReflection(p, Some((p1, pr, x))) if j == 0 => {
                                     let pf = p * crossing(depth1, a);
-                                    four_weights(p1, it.pdf_transmission(l.u, a), pf, pr, x)[1]
+                                    // Light the first base vertex sent up: its chain
+                                    // connection had `n_first` samples.
+                                    let n = if vertex == 3 { n_first } else { 1.0 };
+                                    let pc = it.pdf_transmission(l.u, a);
+                                    four_weights(p1, pc, pf, pr, x, n)[1]
                                 }
                                 Prev::ExitReflection(p, _) | Prev::Entered(p) => {
                                     let depth = scattering_depth(stack, pos.gap, None);
@@ -1510,7 +1589,7 @@ pub fn light_path(
                         Prev::ExitReflection(p, _) => fourth(it.pdf(d, a), p, a, depth1),
                         _ => 0.0,
                     };
-                    let w = r.weight(own(d) * crossing(depth1, d), x);
+                    let w = r.weight(own(d) * crossing(depth1, d), x, 1.0);
                     f += beta * it.eval(a, d) * stack.gap_transmittance(1, d) * r.a * w;
                 }
                 if let (1, true, Some(r), Some(r2)) = (j, above, refl, refl2) {
@@ -1518,7 +1597,7 @@ pub fn light_path(
                     // reflected link.
                     let pb = own(r2.up2);
                     let x = fourth(r2.p_rev, pb, -r2.up2, depth1);
-                    let w = four_weights(r2.p_down, r.p_chain, r.p_fwd, r.p_rev, x)[3];
+                    let w = four_weights(r2.p_down, r.p_chain, r.p_fwd, r.p_rev, x, 1.0)[3];
                     if w > 0.0 {
                         f += beta
                             * it.eval(a, r2.up2)

@@ -67,6 +67,30 @@ fn three_way_at_interfaces() {
     );
 }
 
+/// The three-way MIS off the base's peak over a clear gap, where the first base vertex connects
+/// to two samples of the chain's first link (`connect_firsts_four`) and the competing
+/// strategies count them twice: counting them once in the entry's reflected-link weight or in
+/// the next top vertex's transmission weight biases f by +0.5-1.0% at these pairs.
+#[test]
+fn three_way_first_base_samples() {
+    agree(
+        "coated conductor off the peak, 70 -> 15 deg",
+        coated_conductor(),
+        dir(70.0, 0.0),
+        dir(15.0, 90.0),
+        800_000,
+        1_600_000,
+    );
+    agree(
+        "coated conductor off the peak, 20 -> 60 deg",
+        coated_conductor(),
+        dir(20.0, 0.0),
+        dir(60.0, 90.0),
+        800_000,
+        1_600_000,
+    );
+}
+
 /// Three-way MIS at medium vertices (a narrow base lobe, alpha < 0.03).
 #[test]
 fn three_way_at_medium_vertices() {

@@ -43,10 +43,11 @@ fn aniso(mut l: LayeredLayer, au: f32, av: f32) -> LayeredLayer {
     l
 }
 
-/// Three-way MIS at interface vertices (rough coat over a rough conductor): the chain
-/// connection at the base, the transmission connection at the top after a base reflection,
-/// the backward-sampled reflected link connected to the entry and to reflections under the
-/// top. At (70, 15 deg) swapping the forward and reverse densities biases f by -0.9%.
+/// A rough coat over a rough conductor near the base's peak (both pairs within two roughness
+/// widths of it, where `off_peak` leaves the three-way strategies off since they were gated):
+/// the two-way weights of the chain connection at the base and of the transmission connection
+/// at the top after a base reflection. The three-way MIS at interface vertices is
+/// `three_way_first_base_samples`'s.
 #[test]
 fn three_way_at_interfaces() {
     agree(

@@ -44,7 +44,7 @@ fn aniso(mut l: LayeredLayer, au: f32, av: f32) -> LayeredLayer {
 }
 
 /// A rough coat over a rough conductor near the base's peak (both pairs within two roughness
-/// widths of it, where `off_peak` leaves the three-way strategies off since they were gated):
+/// widths of it, where `off_peak` leaves the three-way strategies off):
 /// the two-way weights of the chain connection at the base and of the transmission connection
 /// at the top after a base reflection. The three-way MIS at interface vertices is
 /// `three_way_first_base_samples`'s.

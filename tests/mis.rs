@@ -69,7 +69,7 @@ fn three_way_at_interfaces() {
 }
 
 /// The three-way MIS off the base's peak over a clear gap, where the first base vertex connects
-/// to two samples of the chain's first link (`connect_firsts_four`) and the competing
+/// to two samples of the chain's first link (`EXIT_SAMPLES_THREE_WAY`) and the competing
 /// strategies count them twice: counting them once in the entry's reflected-link weight or in
 /// the next top vertex's transmission weight biases f by +0.5-1.0% at these pairs.
 #[test]

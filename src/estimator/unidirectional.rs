@@ -33,7 +33,7 @@
 //! independent samples of its first link and every vertex of that gap connects to each with
 //! weight `1 / n` (a multi-sample MIS: the competing strategies count `n` times the chain's
 //! density); see `exit_samples`. Under the three-way MIS (below) the base's first vertex
-//! connects to `EXIT_SAMPLES_THREE_WAY` of them (`connect_firsts_four`), later ones to one.
+//! connects to `EXIT_SAMPLES_THREE_WAY` of them, later ones to one.
 //!
 //! **Beyond the paper** (for glossy bases under a rough top, where the paper's method loses to
 //! the bidirectional one): the chain link under the top is reflected backwards by the base
@@ -287,7 +287,7 @@ const EXIT_SAMPLES: usize = 3;
 /// slab three samples gained 1.7x in G but cost the demo render 8% of its time, where the
 /// floor is that stack and the evaluation's noise is 2% of the image's). Under the three-way
 /// MIS (`three_way`: off the base's peak) `EXIT_SAMPLES_THREE_WAY`, used at the first base
-/// vertex only (`connect_firsts_four`). A stochastic exit interface pays a walk per sample.
+/// vertex only. A stochastic exit interface pays a walk per sample.
 fn exit_samples(stack: &Stack, exit: Exit, tw: bool) -> usize {
     if stack.n() < 2 {
         return 1;
@@ -303,8 +303,18 @@ fn exit_samples(stack: &Stack, exit: Exit, tw: bool) -> usize {
     }
 }
 
-/// Samples of the chain's first link under the three-way MIS over a clear gap (see
-/// `connect_firsts_four`).
+/// Samples of the chain's first link under the three-way MIS over a clear gap, connected at
+/// the first base vertex only (light the entry sent down), each weighed by `four_weights`
+/// with the chain strategy counted that many times (so are the other strategies' weights for
+/// paths whose bounce is that vertex: the entry's reflected link and the next top vertex's
+/// transmission connection). Off the base's peak over a clear gap the single bounce is the
+/// leading term and the spread of link 1 through the rough top much of its variance, as near
+/// the peak (`exit_samples`); later base vertices, whose light has bounced more, keep one
+/// sample. Measured on the bench (1 / (variance × instructions per path), against one
+/// sample, R/G/B): pbrt's coated conductor off-specular 0.97/1.16/1.23×, lacquered metal over
+/// a clear gap 0.97/1.18/1.23×, over an absorbing gap 0.97/1.15/1.21×, the teapot oblique
+/// 1.22/1.31/1.27× and off-specular 1.04/1.32/1.28×; three samples gained 1.15-1.42× in G/B
+/// but lost 0.91× in R (the metal's bright channel, whose light bounces most).
 const EXIT_SAMPLES_THREE_WAY: usize = 2;
 
 /// Where light enters through the exit interface (reflection) over a gap with `n1 > 1` exit
@@ -919,7 +929,8 @@ fn fourth(p_top_rev: f32, p_base: f32, a: Vec3, depth1: f32) -> f32 {
 /// chain and connected to the source, and — when the source is a reflection under the top of
 /// light the base sent up, `x > 0` — the top sampled backwards too and connected to that
 /// base vertex; `x` is that strategy's density over the common factor of the others). The
-/// chain connection draws `n` samples there (`connect_firsts_four`), each of weight `[0] / n`.
+/// chain connection draws `n` samples there (`EXIT_SAMPLES_THREE_WAY`), each of weight
+/// `[0] / n`.
 #[inline]
 fn four_weights(p1: f32, pc: f32, pf: f32, pr: f32, x: f32, n: f32) -> [f32; 4] {
     let (a, b, c) = (n * p1 * pc, p1 * pf, pc * pr);
@@ -1004,52 +1015,28 @@ fn connect_firsts(
     // Each sample pair of a split entry (`split_entry`) is one of `shared * n1` samples of
     // the chain connection.
     let n = chain.n1 as f32 * shared;
-    let mut f = Rgb::ZERO;
-    for l in chain.firsts(stack, exit) {
-        if l.a == Rgb::ZERO {
-            continue;
-        }
-        let w = power(n * l.pdf, own(l.u));
-        if w > 0.0 {
-            f += it.eval(a, l.u) * l.a * (w / n);
-        }
-    }
-    f
+    connect_firsts_weighted(stack, it, chain, exit, a, n, |l| power(n * l.pdf, own(l.u)))
 }
 
-/// `connect_firsts` at the first base vertex under the three-way MIS (light the entry sent
-/// down along `-a`; `source`: its direction's density and fourth-strategy factor): each of
-/// the chain's `n1` samples of link 1 weighed by `four_weights` with the chain strategy
-/// counted `n1` times (so are the other strategies' weights for paths whose bounce is that
-/// vertex: the entry's reflected link and the next top vertex's transmission connection);
-/// `pf(u)` is the base's density of `u` with its crossing factor, `pr(u)` the base's density
-/// of `a` sampled backwards from `u`. Off the base's peak over a clear gap the single bounce
-/// is the leading term and the spread of link 1 through the rough top much of its variance,
-/// as near the peak (`exit_samples`); later base vertices, whose light has bounced more,
-/// keep one sample. Measured on the bench (1 / (variance × instructions per path), against
-/// one sample, R/G/B): pbrt's coated conductor off-specular 0.97/1.16/1.23×, lacquered metal
-/// over a clear gap 0.97/1.18/1.23×, over an absorbing gap 0.97/1.15/1.21×, the teapot
-/// oblique 1.22/1.31/1.27× and off-specular 1.04/1.32/1.28×; three samples gained 1.15-1.42×
-/// in G/B but lost 0.91× in R (the metal's bright channel, whose light bounces most).
-#[allow(clippy::too_many_arguments)]
-fn connect_firsts_four(
+/// The loop of `connect_firsts`: every unbroken sample `l` of link 1, one of `n` samples of the
+/// chain connection whose MIS weight (for `n` samples) is `weight(l)`, adds `1 / n` of its
+/// weighted connection. Under the three-way MIS the base's first vertex weighs its samples by
+/// `four_weights` (see `EXIT_SAMPLES_THREE_WAY`).
+fn connect_firsts_weighted(
     stack: &Stack,
     it: &Interface,
     chain: &mut Chain,
     exit: Exit,
     a: Vec3,
-    source: (f32, f32),
-    pf: impl Fn(Vec3) -> f32,
-    pr: impl Fn(Vec3) -> f32,
+    n: f32,
+    weight: impl Fn(&Link) -> f32,
 ) -> Rgb {
-    let (p1, x) = source;
-    let n = chain.n1 as f32;
     let mut f = Rgb::ZERO;
     for l in chain.firsts(stack, exit) {
         if l.a == Rgb::ZERO {
             continue;
         }
-        let w = four_weights(p1, l.pdf, pf(l.u), pr(l.u), x, n)[0];
+        let w = weight(l);
         if w > 0.0 {
             f += it.eval(a, l.u) * l.a * (w / n);
         }
@@ -1525,10 +1512,12 @@ pub fn light_path(
                 };
                 if let Some((p1, x)) = four_way.filter(|_| n_first > 1.0 && vertex == 2) {
                     // The first base vertex under a clear gap: the chain's samples of link 1.
-                    let pr = |u: Vec3| it.pdf(u, a);
-                    let pf = |u: Vec3| own(u) * crossing(depth1, u);
-                    f +=
-                        beta * connect_firsts_four(stack, it, &mut chain, exit, a, (p1, x), pf, pr);
+                    let weight = |l: &Link| {
+                        let pf = own(l.u) * crossing(depth1, l.u);
+                        four_weights(p1, l.pdf, pf, it.pdf(l.u, a), x, n_first)[0]
+                    };
+                    f += beta
+                        * connect_firsts_weighted(stack, it, &mut chain, exit, a, n_first, weight);
                 } else if four_way.is_none()
                     && !it.smooth
                     && exit.k(eg) == 1

@@ -3,9 +3,9 @@
 
 use std::path::{Path, PathBuf};
 
-use layered::ffi::layered_material_from_json;
-use layered::{LayeredError, LayeredEstimator, LayeredMaterial, LayeredStatus};
+use layered::{LayeredEstimator, LayeredMaterial};
 use layered_bench::dir;
+use layered_bench::load::material_from_json;
 
 /// A direction pair of `bench/directions.json`.
 #[derive(Clone, Debug)]
@@ -67,27 +67,7 @@ pub fn load_materials(dir: &Path, only: Option<&str>) -> Vec<Material> {
             continue;
         }
         let text = std::fs::read(&f).unwrap();
-        let mut m = LayeredMaterial::new();
-        let mut err = LayeredError::default();
-        // SAFETY: valid buffer and length, NULL name, valid outputs.
-        let st = unsafe {
-            layered_material_from_json(
-                text.as_ptr().cast(),
-                text.len(),
-                std::ptr::null(),
-                &mut m,
-                &mut err,
-            )
-        };
-        if st != LayeredStatus::Ok {
-            let msg: Vec<u8> = err
-                .message
-                .iter()
-                .take_while(|&&c| c != 0)
-                .map(|&c| c as u8)
-                .collect();
-            panic!("{}: {}", f.display(), String::from_utf8_lossy(&msg));
-        }
+        let m = material_from_json(&text).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
         out.push(Material {
             summary: describe(&m),
             name,

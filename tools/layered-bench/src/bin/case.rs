@@ -14,12 +14,11 @@
 use std::hint::black_box;
 use std::process::exit;
 
-use layered::ffi::{layered_eval, layered_material_from_json};
-use layered::{
-    LayeredError, LayeredEstimator, LayeredMaterial, LayeredShadingPoint, LayeredStatus,
-};
+use layered::ffi::layered_eval;
+use layered::{LayeredEstimator, LayeredMaterial, LayeredShadingPoint, LayeredStatus};
 use layered_bench::clock::cpu_now;
 use layered_bench::dir;
+use layered_bench::load::material_from_json;
 
 const USAGE: &str = "usage: case MATERIAL.json TI,PI,TO,PO [--paths N] [--rounds R] \
                      [--estimators a,b,...] [--seed S]";
@@ -40,28 +39,7 @@ fn estimator(name: &str) -> LayeredEstimator {
 
 fn load(path: &str) -> LayeredMaterial {
     let text = std::fs::read(path).unwrap_or_else(|e| fail(&format!("cannot read {path}: {e}")));
-    let mut m = LayeredMaterial::new();
-    let mut err = LayeredError::default();
-    // SAFETY: valid buffer and length, NULL name, valid outputs.
-    let st = unsafe {
-        layered_material_from_json(
-            text.as_ptr().cast(),
-            text.len(),
-            std::ptr::null(),
-            &mut m,
-            &mut err,
-        )
-    };
-    if st != LayeredStatus::Ok {
-        let msg: Vec<u8> = err
-            .message
-            .iter()
-            .take_while(|&&c| c != 0)
-            .map(|&c| c as u8)
-            .collect();
-        fail(&format!("{path}: {}", String::from_utf8_lossy(&msg)));
-    }
-    m
+    material_from_json(&text).unwrap_or_else(|e| fail(&format!("{path}: {e}")))
 }
 
 /// Sums over the paths of one estimator, all rounds together.
@@ -71,6 +49,21 @@ struct Sums {
     secs: f64,
     s1: [f64; 3],
     s2: [f64; 3],
+}
+
+impl Sums {
+    /// Channel `c`'s mean and (unbiased) variance of one path.
+    fn mean_var(&self, c: usize) -> (f64, f64) {
+        let mean = self.s1[c] / self.n;
+        (
+            mean,
+            (self.s2[c] / self.n - mean * mean) * self.n / (self.n - 1.0),
+        )
+    }
+    /// Per channel, 1 / (variance × CPU seconds per path).
+    fn efficiency(&self) -> [f64; 3] {
+        std::array::from_fn(|c| 1.0 / (self.mean_var(c).1 * self.secs / self.n))
+    }
 }
 
 fn main() {
@@ -164,21 +157,13 @@ fn main() {
             sums[e].n += paths as f64;
         }
     }
-    let eff = |s: &Sums| -> [f64; 3] {
-        std::array::from_fn(|c| {
-            let mean = s.s1[c] / s.n;
-            let var = (s.s2[c] / s.n - mean * mean) * s.n / (s.n - 1.0);
-            1.0 / (var * s.secs / s.n)
-        })
-    };
-    let first = eff(&sums[0]);
+    let first = sums[0].efficiency();
     println!("estimator ns/path | per channel: mean, relative variance of one path, efficiency over the first");
     for (e, s) in sums.iter().enumerate() {
-        let ef = eff(s);
+        let ef = s.efficiency();
         print!("{} {:.0}", ests[e].0, s.secs / s.n * 1e9);
         for c in 0..3 {
-            let mean = s.s1[c] / s.n;
-            let var = (s.s2[c] / s.n - mean * mean) * s.n / (s.n - 1.0);
+            let (mean, var) = s.mean_var(c);
             print!(
                 " | {:.5e} {:.4e} {:.3}",
                 mean,

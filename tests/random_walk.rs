@@ -427,6 +427,28 @@ fn agrees_on_uncollided_entries() {
     );
 }
 
+/// Over one dense slab on a Lambertian base, eval's roulette is relative to the light the
+/// coat lets in (`roulette_entry_scale`): near grazing (85°, the coat's transmittance about
+/// 0.58) its threshold and survivors are both scaled, where a path survives with probability
+/// max(β) over the scaled survivor level and is divided by it (the coffee machine's stack, off
+/// the coat's peak so that its light is the subsurface's).
+#[test]
+fn agrees_with_the_entry_scaled_roulette() {
+    let m = material(&[
+        LayeredLayer::dielectric(1.5, 0.001),
+        LayeredLayer::medium(1.0, [0.6, 1.2, 2.4], [0.95, 0.6, 0.2], 0.0),
+        LayeredLayer::diffuse([0.8; 3]),
+    ]);
+    agree(
+        "entry-scaled roulette, grazing",
+        &m,
+        LayeredEstimator::Unidirectional,
+        dir(85.0, 0.0),
+        dir(80.0, 90.0),
+        4.5,
+    );
+}
+
 /// Light's first collision in the slab under the entry connects to the exit in expectation
 /// over its depth, given that it collides there (`first_collision`): an absorbing grey medium
 /// under a smooth coat over a metal, where that connection is most of the value; a coloured

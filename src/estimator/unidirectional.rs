@@ -152,6 +152,40 @@ fn roulette_survivor(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
     }
 }
 
+/// Scattering depth (`scattering_depth`) of the one slab over a Lambertian base from which
+/// eval's roulette is relative to the light the coat lets in (`roulette_entry_scale`).
+const ENTRY_SCALED_DEPTH: f32 = 1.0;
+
+/// The factor on eval's roulette threshold and survivors: the top's Fresnel transmittance
+/// for `wi` where a dielectric coat lies over one scattering slab of scattering depth
+/// `ENTRY_SCALED_DEPTH` or more over a Lambertian base, 1 elsewhere. Every path that gets in
+/// carries that transmittance in its throughput from the start, so near grazing (0.5-0.6 at
+/// 85°) the plain threshold set the roulette on from the first medium vertices, whose
+/// returns to the coat are most of such a stack's light. Measured on the bench (1 /
+/// (variance × instructions per path) against the plain threshold, R/G/B): the coffee
+/// machine at 85°/80° 1.09/1.46/1.08 (its G had been 0.92x the random walk), GHZ18's coated
+/// diffuse there 0.92/0.98/0.98, within 2% at every other pair of the two; not kept over
+/// thinner or layered media, which lost up to 16% at grazing (the mug's halves: 0.85 in R,
+/// 0.84 in B; the table, coated diffuse with a scattering or absorbing slab 0.94-0.97). A
+/// function of the stack and `wi`, so the roulette stays unbiased.
+fn roulette_entry_scale(stack: &Stack, wi: Vec3) -> f32 {
+    use crate::interface::Kind;
+    let [top, base] = &stack.interfaces[..] else {
+        return 1.0;
+    };
+    let dense = matches!(stack.slabs_of(1), [s] if s.scatters)
+        && stack.gaps[1].scattering_depth >= ENTRY_SCALED_DEPTH;
+    if wi.z <= 0.0
+        || stack.gaps[0].count > 0
+        || !dense
+        || !matches!(top.kind, Kind::Dielectric)
+        || !matches!(base.kind, Kind::Diffuse { .. })
+    {
+        return 1.0;
+    }
+    1.0 - crate::fresnel::dielectric(wi.z, top.eta_below / top.eta_above)
+}
+
 /// `roulette` below `below`, survivors raised to `survivor` (at least `below`), surviving with
 /// probability at least `floor` (any function of the path so far keeps it unbiased; see
 /// `peak_potential`).
@@ -449,10 +483,11 @@ fn unconditional_channels(stack: &Stack, slab: &crate::medium::Slab) -> Rgb {
                 crate::medium::attenuation(2.0 * s.sigma_t * s.thickness * (Rgb::ONE - albedo));
         }
     }
-    let tau = slab.sigma_t * slab.thickness;
     let a = slab.albedo;
-    let passed = crate::medium::attenuation(2.0 * tau) * below;
-    let later = a * a * (Rgb::ONE - crate::medium::attenuation(tau));
+    // One crossing's transmittance; two crossings are its square.
+    let once = crate::medium::attenuation(slab.sigma_t * slab.thickness);
+    let passed = once * once * below;
+    let later = a * a * (Rgb::ONE - once);
     let mut share = Rgb::ZERO;
     for c in 0..3 {
         if a[c] > 0.0 && passed[c] + later[c] < FIRST_COLLISION_RETURN * a[c] {
@@ -1411,13 +1446,14 @@ pub fn light_path(
     // slab under the entry (0 in the channels that made it at the entry).
     let mut first: Option<Rgb> = None;
     let potential = peak_potential(stack, exit, &mut chain, wi);
-    let survivor = roulette_survivor(stack, wi, wo);
+    let entry_scale = roulette_entry_scale(stack, wi);
+    let survivor = roulette_survivor(stack, wi, wo) * entry_scale;
     for _ in 0..PATH_CAP {
         let beta_flight = beta;
         // Weighted walk after an interface and the first medium vertices; analog roulette
         // after later medium vertices (dense media: many vertices that cost more time than
         // their weight saves variance).
-        let mut rr_below = ROULETTE_BELOW;
+        let mut rr_below = ROULETTE_BELOW * entry_scale;
         match pos.fly(stack, dir, &mut beta, rng) {
             Event::Scatter => {
                 made_uncollided = Rgb::ZERO;

@@ -16,6 +16,7 @@ pub mod bsdf;
 pub mod coverage;
 pub mod descriptor;
 pub mod estimator;
+pub mod exp3;
 pub mod ffi;
 pub mod frame;
 pub mod fresnel;

@@ -70,13 +70,13 @@ pub fn sample_hg(dir: Vec3, g: f32, u: [f32; 2]) -> Vec3 {
 }
 
 /// `exp(-tau)` per channel, with one exponential when the channels are equal (grey media, the
-/// common case).
+/// common case), else the three in one pass (`exp3`).
 #[inline]
 pub fn attenuation(tau: Rgb) -> Rgb {
     if tau.x == tau.y && tau.x == tau.z {
         Rgb::splat((-tau.x).exp())
     } else {
-        (-tau).exp()
+        crate::exp3::exp3(-tau)
     }
 }
 

@@ -76,7 +76,9 @@
 //! events and its first medium vertices (all of them over a Lambertian base); after later
 //! medium vertices it keeps the analog roulette (survival = throughput), which in dense media
 //! over a conductor saves more time than the extra vertices would save variance
-//! (`weighted_medium_vertices`).
+//! (`weighted_medium_vertices`). Under a coat over one dense slab on a Lambertian base its
+//! threshold is relative to the coat's transmittance for the entering light
+//! (`roulette_entry_scale`).
 
 use arrayvec::ArrayVec;
 use glam::Vec3;

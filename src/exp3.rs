@@ -1,8 +1,8 @@
 //! The exponential of an RGB triple in one pass (`exp3`): chromatic transmittances are most of
 //! the exponentials a path evaluates, and three calls into libm cost more than one pass over
-//! the three lanes (measured with callgrind: 6-7% of the instructions of a path through the
-//! coffee machine's or the table's chromatic slab, for the default estimator and the random
-//! walk alike). Cody-Waite range reduction to |r| <= ln 2 / 2 and a degree-6 polynomial for
+//! the three lanes (measured with callgrind: 4-7% of the instructions of a path through a
+//! chromatic slab, the coffee machine's 6.7%, for the default estimator and the random walk
+//! alike). Cody-Waite range reduction to |r| <= ln 2 / 2 and a degree-6 polynomial for
 //! e^r (the published coefficients of Cephes' `expf`, a minimax fit), then an exact scale by
 //! 2^n built from its exponent bits.
 

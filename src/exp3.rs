@@ -13,13 +13,6 @@ use crate::Rgb;
 const LO: f32 = -87.0;
 const HI: f32 = 88.0;
 
-const LOG2E: f32 = std::f32::consts::LOG2_E;
-/// ln 2 split so that `n * LN2_HI` is exact for the n of the range above.
-const LN2_HI: f32 = 0.693_359_4; // 355 / 512 exactly
-const LN2_LO: f32 = -2.121_944_4e-4;
-/// 1.5 * 2^23: adding and subtracting it rounds to the nearest integer (|x| < 2^22).
-const ROUND: f32 = 12_582_912.0;
-
 /// `e^x` per channel, within 2 ulp of the correctly rounded value (`tests::matches_f64_exp`);
 /// exactly 1 at 0, 0 at -inf, NaN for NaN.
 #[inline]
@@ -39,10 +32,24 @@ fn pass(x: Rgb) -> Rgb {
         __m128, _mm_add_epi32, _mm_castsi128_ps, _mm_cvtps_epi32, _mm_set1_epi32, _mm_slli_epi32,
     };
     use glam::Vec3A;
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    // ln 2 split so that `n * LN2_HI` is exact for the n of [LO, HI] (few mantissa bits).
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    const { assert!(LN2_HI == 355.0 / 512.0) };
+    // 1.5 * 2^23: adding and subtracting it rounds to the nearest integer (|x| < 2^22).
+    const ROUND: f32 = 12_582_912.0;
     let x = Vec3A::from(x);
     let n = (x * LOG2E + Vec3A::splat(ROUND)) - Vec3A::splat(ROUND);
     let r = x - n * LN2_HI - n * LN2_LO;
-    let y = poly(r);
+    // e^r = 1 + r + r^2 P(r).
+    let mut p = Vec3A::splat(1.987_569_1e-4);
+    p = p * r + Vec3A::splat(1.398_199_9e-3);
+    p = p * r + Vec3A::splat(8.333_452e-3);
+    p = p * r + Vec3A::splat(4.166_579_6e-2);
+    p = p * r + Vec3A::splat(1.666_666_5e-1);
+    p = p * r + Vec3A::splat(0.5);
+    let y = p * r * r + r + Vec3A::ONE;
     // 2^n from its biased exponent: n is an integer in [-126, 127] over [LO, HI], so the
     // conversion is exact.
     let n: __m128 = n.into();
@@ -56,48 +63,11 @@ fn pass(x: Rgb) -> Rgb {
     (y * Vec3A::from(scale)).into()
 }
 
-/// The same arithmetic lane by lane where there is no SSE2.
+/// Elsewhere libm, lane by lane.
 #[cfg(not(target_arch = "x86_64"))]
 #[inline]
 fn pass(x: Rgb) -> Rgb {
-    let n = (x * LOG2E + Rgb::splat(ROUND)) - Rgb::splat(ROUND);
-    let r = x - n * LN2_HI - n * LN2_LO;
-    let scale = |n: f32| f32::from_bits(((n as i32 + 127) as u32) << 23);
-    poly(r) * Rgb::new(scale(n.x), scale(n.y), scale(n.z))
-}
-
-/// e^r for |r| <= ln 2 / 2: 1 + r + r^2 P(r).
-#[inline(always)]
-fn poly<V>(r: V) -> V
-where
-    V: Copy + std::ops::Mul<V, Output = V> + std::ops::Add<V, Output = V> + Splat,
-{
-    let mut p = V::splat(1.987_569_1e-4);
-    p = p * r + V::splat(1.398_199_9e-3);
-    p = p * r + V::splat(8.333_452e-3);
-    p = p * r + V::splat(4.166_579_6e-2);
-    p = p * r + V::splat(1.666_666_5e-1);
-    p = p * r + V::splat(0.5);
-    p * r * r + r + V::splat(1.0)
-}
-
-/// A vector of three floats built from one.
-trait Splat {
-    fn splat(v: f32) -> Self;
-}
-
-impl Splat for Rgb {
-    #[inline(always)]
-    fn splat(v: f32) -> Self {
-        Rgb::splat(v)
-    }
-}
-
-impl Splat for glam::Vec3A {
-    #[inline(always)]
-    fn splat(v: f32) -> Self {
-        glam::Vec3A::splat(v)
-    }
+    x.exp()
 }
 
 #[cfg(test)]
@@ -132,8 +102,6 @@ mod tests {
 
     #[test]
     fn special_values() {
-        // n * LN2_HI is exact only if LN2_HI has few mantissa bits.
-        assert_eq!(LN2_HI, 355.0 / 512.0);
         assert_eq!(exp3(Rgb::ZERO), Rgb::ONE);
         let v = exp3(Rgb::new(f32::NEG_INFINITY, -100.0, 0.0));
         assert_eq!(v, Rgb::new(0.0, (-100.0f32).exp(), 1.0));

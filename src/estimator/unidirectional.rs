@@ -1548,12 +1548,15 @@ pub fn light_path(
                     Prev::DownFrom(p1, x) if tw && j == 1 && from_exit_side => Some((p1, x)),
                     _ => None,
                 };
-                if let Some((p1, x)) = four_way.filter(|_| n_first > 1.0 && vertex == 2) {
+                // The three-way weight of the base's chain connection to a sample `l` of link
+                // 1, one of `n`.
+                let three_way_chain = |l: &Link, (p1, x): (f32, f32), n: f32| {
+                    let pf = own(l.u) * crossing(depth1, l.u);
+                    four_weights(p1, l.pdf, pf, it.pdf(l.u, a), x, n)[0]
+                };
+                if let Some(px) = four_way.filter(|_| n_first > 1.0 && vertex == 2) {
                     // The first base vertex under a clear gap: the chain's samples of link 1.
-                    let weight = |l: &Link| {
-                        let pf = own(l.u) * crossing(depth1, l.u);
-                        four_weights(p1, l.pdf, pf, it.pdf(l.u, a), x, n_first)[0]
-                    };
+                    let weight = |l: &Link| three_way_chain(l, px, n_first);
                     f += beta
                         * connect_firsts_weighted(stack, it, &mut chain, exit, a, n_first, weight);
                 } else if four_way.is_none()
@@ -1570,9 +1573,8 @@ pub fn light_path(
                             // A chain link refracted by a smooth interface has no competitor.
                             if exit.k(eg) == 0 || l.pdf == f32::INFINITY {
                                 1.0
-                            } else if let (true, 1, Prev::DownFrom(p1, x)) = (tw, j, prev) {
-                                let pf = own(l.u) * crossing(depth1, l.u);
-                                four_weights(p1, l.pdf, pf, it.pdf(l.u, a), x, 1.0)[0]
+                            } else if let Some(px) = four_way {
+                                three_way_chain(&l, px, 1.0)
                             } else {
                                 link_weight(stack, &l, eg, own(l.u))
                             }

@@ -187,10 +187,26 @@ impl Slab {
         attenuation(self.sigma_t_along(dir) * dist)
     }
 
-    /// Samples a free flight over the distance `len` along `dir`, with channel probabilities
-    /// proportional to `beta`.
+    /// The weights of a walk's chromatic free flight with throughput `beta` (its channel
+    /// probabilities, `channel_mixture`): `beta sqrt(albedo)`, the geometric mean of the
+    /// throughput before the flight and after a collision. With the first, the throughput of
+    /// a flight that passes keeps its sum over the channels whatever the flight's length; with
+    /// the second, that of a collision (the sum of `beta albedo`); in between, a channel the
+    /// medium absorbs draws fewer of the flights of the channels that go on. Measured per channel against the first (relative
+    /// variance of one eval path, the time the same; docs/benchmarks.md 0.4.4): the coffee
+    /// machine 1.3x in R, 1.1-1.36x in G but at grazing 0.82x, 0.7-1.0x in B (where it leads
+    /// the random walk 9-15x), the mugs, car paint and the red mugs 0.98-1.36x, the random
+    /// walk and `layered_sample`'s weights alike.
     #[inline]
-    pub fn fly(&self, len: f32, beta: Rgb, dir: Vec3, u: [f32; 2]) -> Flight {
+    pub fn mixture(&self, beta: Rgb) -> Rgb {
+        beta * self.albedo.abs().sqrt()
+    }
+
+    /// Samples a free flight over the distance `len` along `dir`, with channel probabilities
+    /// proportional to `mix` (`mixture`, or any weights: the flight's weights divide by the
+    /// density of the mixture it sampled).
+    #[inline]
+    pub fn fly(&self, len: f32, mix: Rgb, dir: Vec3, u: [f32; 2]) -> Flight {
         if !self.scatters {
             return Flight::Pass {
                 weight: self.transmittance(len, dir),
@@ -215,7 +231,7 @@ impl Slab {
                 Flight::Pass { weight: Rgb::ONE }
             };
         }
-        let p = channel_mixture(beta);
+        let p = channel_mixture(mix);
         let c = if u[0] < p.x {
             s.x
         } else if u[0] < p.x + p.y {
@@ -245,7 +261,7 @@ impl Slab {
 }
 
 /// The channel probabilities of a chromatic free flight (`Slab::fly`): proportional to the
-/// throughput `beta`, uniform where it is zero.
+/// weights `beta`, uniform where they are all zero.
 #[inline]
 pub fn channel_mixture(beta: Rgb) -> Rgb {
     let b = beta.abs();
@@ -437,27 +453,36 @@ mod tests {
     /// collision density integrates over each half of the segment to what the medium
     /// scatters there, `albedo (T(t0) - T(t1))` per channel, for a grey medium (exact weights)
     /// and for a chromatic one whose channel is chosen by a coloured throughput (the weights
-    /// divide by the mixture density over channels). 1M flights: each check detects a 1% bias.
+    /// divide by the mixture density over channels), also where the mixture never picks a
+    /// channel. 1.5M flights: each check detects a 1% bias.
     #[test]
     fn free_flight_matches_its_density() {
         let len = 1.0;
+        let albedo = Rgb::new(0.9, 0.6, 0.4);
+        // The walks' mixture (`Slab::mixture`), and one that never picks G (albedo 0 there).
         let cases = [
-            (Rgb::splat(1.3), Rgb::ONE),
-            (Rgb::new(0.4, 1.0, 2.0), Rgb::new(1.0, 0.6, 0.3)),
+            (Rgb::splat(1.3), Rgb::ONE, albedo),
+            (Rgb::new(0.4, 1.0, 2.0), Rgb::new(1.0, 0.6, 0.3), albedo),
+            (
+                Rgb::new(0.4, 1.0, 2.0),
+                Rgb::new(1.0, 0.6, 0.3),
+                Rgb::new(0.9, 0.0, 0.4),
+            ),
         ];
-        for (k, (sigma_t, beta)) in cases.into_iter().enumerate() {
+        for (k, (sigma_t, beta, albedo)) in cases.into_iter().enumerate() {
             let s = Slab {
                 thickness: len,
                 sigma_t,
-                albedo: Rgb::new(0.9, 0.6, 0.4),
+                albedo,
                 phase: Phase::Hg(0.3),
                 scatters: true,
             };
+            let beta = s.mixture(beta);
             let dir = Vec3::new(0.2, 0.1, -0.97).normalize();
             let mut rng = Sampler::new(seed(500 + k as u64));
             // Per channel: passing, colliding in the first half, in the second half.
             let mut acc = [[Mean::default(); 3]; 3];
-            for _ in 0..1_000_000 {
+            for _ in 0..1_500_000 {
                 let (event, w) = match s.fly(len, beta, dir, rng.next2()) {
                     Flight::Pass { weight } => (0, weight),
                     Flight::Scatter { t, weight } => {
@@ -481,6 +506,11 @@ mod tests {
                     a * (t(0.5 * len) - t(len)),
                 ];
                 for (e, w) in want.into_iter().enumerate() {
+                    if w == 0.0 {
+                        // A channel that does not scatter never gets a collision weight.
+                        assert_eq!(acc[c][e].mean(), 0.0, "flight case {k}, channel {c}");
+                        continue;
+                    }
                     check(
                         &format!("flight case {k}, channel {c}, event {e}"),
                         &acc[c][e],

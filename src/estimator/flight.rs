@@ -53,7 +53,8 @@ impl Pos {
         }
     }
 
-    /// Free flight along `dir` from the current position, slab by slab.
+    /// Free flight along `dir` from the current position, slab by slab, each chromatic slab's
+    /// channel chosen by `Slab::mixture`.
     pub fn fly(&mut self, stack: &Stack, dir: Vec3, beta: &mut Rgb, rng: &mut Sampler) -> Event {
         let slabs = stack.slabs_of(self.gap);
         let up = dir.z > 0.0;
@@ -69,7 +70,7 @@ impl Pos {
                 self.slab_top + s.thickness - self.z
             };
             let len = depth.max(0.0) / cos;
-            match s.fly(len, *beta, dir, rng.next2()) {
+            match s.fly(len, s.mixture(*beta), dir, rng.next2()) {
                 Flight::Scatter { t, weight } => {
                     *beta *= weight;
                     let dz = (t * cos).min(depth);

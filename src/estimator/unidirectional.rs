@@ -400,7 +400,7 @@ fn base_under_exit(stack: &Stack, exit: Exit) -> Option<(usize, usize)> {
 /// e^{−σt t |d.z| / |u.z|} to the exit, so over the slab (length L = h / |d.z|) the
 /// connection's expectation is albedo · phase · a · (1 − e^{−σt L k}) / k per channel, with
 /// k = 1 + |d.z| / |u.z|; divided by the flight's probability of colliding in the slab
-/// (its channel mixture, proportional to `beta`). What the sampled connection varied with
+/// (its channel mixture, `Slab::mixture`). What the sampled connection varied with
 /// its depth is gone: in absorbing media, where light comes back mostly from its first
 /// collision, that was most of the variance (measured on the bench against the sampled
 /// connection: the red mugs' G/B 1.3-4x, the coffee machine's B 2-4x, car paint's R
@@ -440,7 +440,7 @@ fn first_collision(
     let p = if s.x == s.y && s.x == s.z {
         collides.x
     } else {
-        (crate::medium::channel_mixture(beta) * collides).element_sum()
+        (crate::medium::channel_mixture(slab.mixture(beta)) * collides).element_sum()
     };
     (p > 0.0).then_some((connection, p))
 }

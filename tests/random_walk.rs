@@ -68,24 +68,31 @@ fn agree(
     wo: [f32; 3],
     k: f64,
 ) {
+    agree_to(name, m, other, (wi, wo), k, (0.0017, 0.01));
+}
+
+/// `agree` with each estimator run to relative standard error `rel` (or 30M paths) and
+/// sensitive to a relative bias `bias` at 4 combined standard errors.
+fn agree_to(
+    name: &str,
+    m: &LayeredMaterial,
+    other: LayeredEstimator,
+    (wi, wo): ([f32; 3], [f32; 3]),
+    k: f64,
+    (rel, bias): (f64, f64),
+) {
     let s = seed();
-    let (fr, er) = converged(
-        m,
-        LayeredEstimator::RandomWalk,
-        wi,
-        wo,
-        0.0017,
-        6_000_000,
-        100 + s,
-    );
-    let (fo, eo) = converged(m, other, wi, wo, 0.0017, 6_000_000, 200 + s);
+    let cap = if rel < 0.0017 { 30_000_000 } else { 6_000_000 };
+    let (fr, er) = converged(m, LayeredEstimator::RandomWalk, wi, wo, rel, cap, 100 + s);
+    let (fo, eo) = converged(m, other, wi, wo, rel, cap, 200 + s);
     let se: V3 = std::array::from_fn(|c| (er[c] * er[c] + eo[c] * eo[c]).sqrt());
     let c = (0..3).max_by(|&a, &b| fo[a].total_cmp(&fo[b])).unwrap();
     eprintln!("{name}: rw {fr:?} ± {er:?}, {other:?} {fo:?} ± {eo:?}");
     assert!(fo[c] > 0.0, "{name}: f = 0");
     assert!(
-        4.0 * se[c] <= 0.01 * fo[c],
-        "{name}: not sensitive to a 1% bias: se {:.2e} for f {:.4e}",
+        4.0 * se[c] <= bias * fo[c],
+        "{name}: not sensitive to a {}% bias: se {:.2e} for f {:.4e}",
+        bias * 100.0,
         se[c],
         fo[c]
     );
@@ -221,6 +228,29 @@ fn agrees_over_thin_scattering_gaps() {
         dir(85.0, 0.0),
         dir(80.0, 180.0),
         4.5,
+    );
+}
+
+/// A thinner slab (scattering depth 0.096 < `THIN_DEPTH`) over a Lambertian base draws two
+/// samples of the exit link (`THIN_EXIT_SAMPLES`); their MIS against the base's sampled
+/// direction counts that direction's chance to cross the slab without a collision, as the
+/// transmission connection at the coat does. Counting it on one side only biases f by about
+/// -0.4% under this very rough coat (whose lobe overlaps the base's most), so the test is
+/// sized to detect a 0.25% bias at 4 standard errors (a million paths or so each).
+#[test]
+fn agrees_with_thin_exit_samples() {
+    let m = material(&[
+        LayeredLayer::dielectric(1.5, 0.8),
+        LayeredLayer::medium(0.08, [1.2; 3], [0.7; 3], 0.0),
+        LayeredLayer::diffuse([0.8; 3]),
+    ]);
+    agree_to(
+        "thin slab, two exit samples",
+        &m,
+        LayeredEstimator::Unidirectional,
+        (dir(40.0, 0.0), dir(60.0, 180.0)),
+        4.5,
+        (0.0004, 0.0025),
     );
 }
 

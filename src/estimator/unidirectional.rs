@@ -32,8 +32,10 @@
 //! **Exit samples**: over a gap that does not scatter, the chain draws `EXIT_SAMPLES`
 //! independent samples of its first link and every vertex of that gap connects to each with
 //! weight `1 / n` (a multi-sample MIS: the competing strategies count `n` times the chain's
-//! density); see `exit_samples`. Under the three-way MIS (below) the base's first vertex
-//! connects to `EXIT_SAMPLES_THREE_WAY` of them, later ones to one.
+//! density); see `exit_samples`. Over a thin scattering gap on a Lambertian base it draws
+//! `THIN_EXIT_SAMPLES`, to which the interface vertices connect (the medium vertices to the
+//! first). Under the three-way MIS (below) the base's first vertex connects to
+//! `EXIT_SAMPLES_THREE_WAY` of them, later ones to one.
 //!
 //! **Beyond the paper** (for glossy bases under a rough top, where the paper's method loses to
 //! the bidirectional one): the chain link under the top is reflected backwards by the base
@@ -319,9 +321,8 @@ const EXIT_SAMPLES: usize = 3;
 /// channels, lacquered metal (clear and absorbing gaps, the teapot, pbrt's coated conductor)
 /// 1.0-1.4x -> 2.0-3.3x at normal and near-specular pairs, no pair worse beyond noise; with
 /// a scattering gap (medium vertices connect too, each at a phase function and a
-/// transmittance per sample) 1.2-1.4x -> 0.9-1.2x, so one sample there (over the table's thin
-/// slab three samples gained 1.7x in G but cost the demo render 8% of its time, where the
-/// floor is that stack and the evaluation's noise is 2% of the image's). Under the three-way
+/// transmittance per sample) 1.2-1.4x -> 0.9-1.2x, so one sample there, but for a thin
+/// scattering gap on a Lambertian base (`THIN_DEPTH`). Under the three-way
 /// MIS (`three_way`: off the base's peak) `EXIT_SAMPLES_THREE_WAY`, used at the first base
 /// vertex only. A stochastic exit interface pays a walk per sample.
 fn exit_samples(stack: &Stack, exit: Exit, tw: bool) -> usize {
@@ -330,14 +331,40 @@ fn exit_samples(stack: &Stack, exit: Exit, tw: bool) -> usize {
     }
     let it = &stack.interfaces[exit.interface_of(1)];
     let scatters = stack.slabs_of(exit.gap(1)).iter().any(|s| s.scatters);
-    if it.smooth || it.is_opaque() || it.stochastic() || scatters {
+    if it.smooth || it.is_opaque() || it.stochastic() {
         1
+    } else if scatters {
+        let thin = stack.gaps[exit.gap(1)].scattering_depth < THIN_DEPTH;
+        let lambertian = base_under_exit(stack, exit).is_some_and(|(b, _)| {
+            matches!(
+                stack.interfaces[b].kind,
+                crate::interface::Kind::Diffuse { .. }
+            )
+        });
+        if thin && lambertian && !tw {
+            THIN_EXIT_SAMPLES
+        } else {
+            1
+        }
     } else if tw {
         EXIT_SAMPLES_THREE_WAY
     } else {
         EXIT_SAMPLES
     }
 }
+
+/// Scattering depth (`Gap::scattering_depth`) of the gap under the exit interface below which,
+/// over a Lambertian base, it draws `THIN_EXIT_SAMPLES` samples of link 1: light crosses it
+/// mostly without a collision (at normal incidence nine times in ten), so its vertices are
+/// mostly the base's, as over a clear gap, and the spread of link 1 through the rough exit
+/// interface leads the variance of what they connect. Measured on the bench's table (slab of
+/// depth 0.06 under an α 0.15 coat; 1 / (relative variance × instructions per path) against
+/// one sample, R/G/B): 1.13/1.54-1.64/1.15-1.25 at the normal, oblique, near- and
+/// off-specular pairs, 1.09/1.08/0.97 at grazing, for 9% more instructions per path; three
+/// samples gained more in G (1.66-1.80) but less in R and B (1.04-1.09, 0.90-1.23) at 20%
+/// (and cost the demo render 8% of its time, the floor being that stack).
+const THIN_DEPTH: f32 = 0.1;
+const THIN_EXIT_SAMPLES: usize = 2;
 
 /// Samples of the chain's first link under the three-way MIS over a clear gap, connected at
 /// the first base vertex only (light the entry sent down), each weighed by `four_weights`
@@ -1038,8 +1065,9 @@ fn link_weight(stack: &Stack, l: &Link, g: usize, own: f32) -> f32 {
 /// the density of the vertex's sampler) to the chain's `n1` samples of link 1: each with
 /// weight `1 / n1` and the power heuristic against the vertex's own sampling, whose
 /// competitor is now `n1` samples of the chain's density (its transmission connection at the
-/// exit interface counts them the same way). The gap does not scatter (`exit_samples`), so
-/// its connections and sampled crossings carry the same transmittance.
+/// exit interface counts them the same way). The vertex's sampled direction reaches that
+/// connection only if it crosses the gap by free flight (`crossing`: 1 where the gap does not
+/// scatter, and a thin scattering gap's `exit_samples` over a Lambertian base).
 fn connect_firsts(
     stack: &Stack,
     it: &Interface,
@@ -1052,7 +1080,9 @@ fn connect_firsts(
     // Each sample pair of a split entry (`split_entry`) is one of `shared * n1` samples of
     // the chain connection.
     let n = chain.n1 as f32 * shared;
-    connect_firsts_weighted(stack, it, chain, exit, a, n, |l| power(n * l.pdf, own(l.u)))
+    let depth = scattering_depth(stack, exit.gap(1), None);
+    let weight = |l: &Link| power(n * l.pdf, own(l.u) * crossing(depth, l.u));
+    connect_firsts_weighted(stack, it, chain, exit, a, n, weight)
 }
 
 /// The loop of `connect_firsts`: every unbroken sample `l` of link 1, one of `n` samples of the

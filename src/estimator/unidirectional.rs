@@ -335,11 +335,11 @@ fn exit_samples(stack: &Stack, exit: Exit, tw: bool) -> usize {
         1
     } else if scatters {
         let thin = stack.gaps[exit.gap(1)].scattering_depth < THIN_DEPTH;
+        // Unmapped: a normal-mapped base's connections each walk its microsurface (not
+        // measured with two samples; the demo's floor keeps one).
         let lambertian = base_under_exit(stack, exit).is_some_and(|(b, _)| {
-            matches!(
-                stack.interfaces[b].kind,
-                crate::interface::Kind::Diffuse { .. }
-            )
+            let base = &stack.interfaces[b];
+            base.frame.is_none() && matches!(base.kind, crate::interface::Kind::Diffuse { .. })
         });
         if thin && lambertian && !tw {
             THIN_EXIT_SAMPLES
@@ -354,15 +354,15 @@ fn exit_samples(stack: &Stack, exit: Exit, tw: bool) -> usize {
 }
 
 /// Scattering depth (`Gap::scattering_depth`) of the gap under the exit interface below which,
-/// over a Lambertian base, it draws `THIN_EXIT_SAMPLES` samples of link 1: light crosses it
-/// mostly without a collision (at normal incidence nine times in ten), so its vertices are
-/// mostly the base's, as over a clear gap, and the spread of link 1 through the rough exit
-/// interface leads the variance of what they connect. Measured on the bench's table (slab of
-/// depth 0.06 under an α 0.15 coat; 1 / (relative variance × instructions per path) against
-/// one sample, R/G/B): 1.13/1.54-1.64/1.15-1.25 at the normal, oblique, near- and
-/// off-specular pairs, 1.09/1.08/0.97 at grazing, for 9% more instructions per path; three
-/// samples gained more in G (1.66-1.80) but less in R and B (1.04-1.09, 0.90-1.23) at 20%
-/// (and cost the demo render 8% of its time, the floor being that stack).
+/// over a Lambertian base without a normal map, it draws `THIN_EXIT_SAMPLES` samples of link
+/// 1: light crosses it mostly without a collision (at normal incidence nine times in ten), so
+/// its vertices are mostly the base's, as over a clear gap, and the spread of link 1 through
+/// the rough exit interface leads the variance of what they connect. Measured on the bench's
+/// table (slab of depth 0.06 under an α 0.15 coat; 1 / (relative variance × instructions per
+/// path) against one sample, R/G/B): 1.12-1.13/1.54-1.65/1.14-1.23 at the normal, oblique,
+/// near- and off-specular pairs, 1.07/1.07/0.96 at grazing, for 10% more instructions per
+/// path; three samples gained more in G (1.66-1.80) but less in R and B (1.04-1.09,
+/// 0.90-1.23) for 20% more.
 const THIN_DEPTH: f32 = 0.1;
 const THIN_EXIT_SAMPLES: usize = 2;
 

@@ -777,19 +777,26 @@ const POTENTIAL_VERTICES: u64 = 32;
 /// baseline; over the wider bases (α 0.05-0.1) it cost their absorbed channels 10-35% off
 /// the peak for little, so not there.
 fn peak_potential(stack: &Stack, exit: Exit, chain: &mut Chain, wi: Vec3) -> Option<Rgb> {
-    if !exit.top || wi.z <= 0.0 || stack.n() != 2 || stack.slabs.iter().any(|s| s.scatters) {
+    if !potential_applies(stack, exit, wi) {
         return None;
     }
     let base = &stack.interfaces[1];
-    let g = base.ggx;
-    let glossy = !base.smooth && !matches!(base.kind, crate::interface::Kind::Diffuse { .. });
-    if !glossy || (g.ax * g.ay).sqrt() >= POTENTIAL_BASE_ALPHA || base.frame.is_some() {
-        return None;
-    }
     let l = chain.get(stack, exit, 1)?;
     // The direction whose mirror image is the link: the peak of the base's lobe.
     let m = Vec3::new(-l.u.x, -l.u.y, l.u.z);
     Some(base.eval(m, l.u) * stack.gap_transmittance(1, l.u) * l.a)
+}
+
+/// Whether `peak_potential` applies: light entering the top over a clear or absorbing gap
+/// onto a narrow glossy base without a normal map.
+fn potential_applies(stack: &Stack, exit: Exit, wi: Vec3) -> bool {
+    if !exit.top || wi.z <= 0.0 || stack.n() != 2 || stack.slabs.iter().any(|s| s.scatters) {
+        return false;
+    }
+    let base = &stack.interfaces[1];
+    let g = base.ggx;
+    let glossy = !base.smooth && !matches!(base.kind, crate::interface::Kind::Diffuse { .. });
+    glossy && (g.ax * g.ay).sqrt() < POTENTIAL_BASE_ALPHA && base.frame.is_none()
 }
 
 /// The roulette's floor for a path with throughput `beta` that has gathered `f`, under a
@@ -1142,7 +1149,10 @@ struct Camera {
 }
 
 impl Camera {
-    fn new(stack: &Stack, chain: &mut Chain, exit: Exit, rng: &mut Sampler) -> Option<Camera> {
+    /// The chain index and the gap of the camera vertex where the stack has one (the gap
+    /// nearest the exit that holds a medium is one grey scattering slab with a peaked phase
+    /// function), else None. A function of the stack, so the choice keeps both unbiased.
+    fn gap(stack: &Stack, exit: Exit) -> Option<(usize, usize)> {
         let k = if stack.gaps[exit.gap(0)].count > 0 {
             0
         } else {
@@ -1152,24 +1162,24 @@ impl Camera {
             return None;
         }
         let gap = exit.gap(k);
-        let slabs = stack.slabs_of(gap);
-        if slabs.len() != 1 || !slabs[0].scatters {
+        let [slab] = stack.slabs_of(gap) else {
             return None;
-        }
-        let slab = &slabs[0];
+        };
         let st = slab.sigma_t;
-        if st.x != st.y || st.x != st.z {
-            return None;
-        }
-        let l = chain.get(stack, exit, k)?;
-        let u = l.u;
-        let sigma_u = slab.sigma_t_along(u).x;
-        // A function of the stack and the chain link, so the choice keeps both unbiased.
         let peaked = match slab.phase {
             crate::medium::Phase::Hg(g) => g.abs() >= PEAKED_PHASE,
             crate::medium::Phase::Sggx(_) => k == 0,
         };
-        if !(sigma_u > 0.0) || !peaked {
+        (slab.scatters && st.x == st.y && st.x == st.z && peaked).then_some((k, gap))
+    }
+
+    fn new(stack: &Stack, chain: &mut Chain, exit: Exit, rng: &mut Sampler) -> Option<Camera> {
+        let (k, gap) = Camera::gap(stack, exit)?;
+        let slab = &stack.slabs_of(gap)[0];
+        let l = chain.get(stack, exit, k)?;
+        let u = l.u;
+        let sigma_u = slab.sigma_t_along(u).x;
+        if !(sigma_u > 0.0) {
             return None;
         }
         // The walk's weights depend on the path only, so they apply whether or not this
@@ -1384,11 +1394,62 @@ fn enters_along_wo(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
 }
 
 /// One path of the paper's estimator with light entering along `wi` and the chain from `wo`
-/// (`eval_path` picks which of the two directions is which).
+/// (`eval_path` picks which of the two directions is which). Where none of the strategies
+/// for glossy bases, peaked media and narrow lobes applies (the three-way strategies,
+/// `three_way_pays`; the camera vertex, the split entry and the roulette's peak potential,
+/// `full_strategies`), the walk runs compiled without them: the same path and the same value
+/// (checked on every bench case at a fixed seed), 3-5% fewer instructions per path (the bench
+/// at the off-specular and grazing pairs: every Lambertian base, the coloured media, the
+/// coated metals off the three-way strategies), whose branches it no longer steps over; with
+/// them 0-2% more for the check (the dense forward medium, velvet, the teapot, the coated
+/// diffuse over a forward-scattering slab).
 pub fn light_path(
     stack: &Stack,
     wi: Vec3,
     wo: Vec3,
+    rng: &mut Sampler,
+    stats: &mut PathStats,
+) -> Rgb {
+    let tw = three_way_pays(stack, wi, wo);
+    if tw || full_strategies(stack, wi, wo) {
+        walk::<true>(stack, (wi, wo, tw), rng, stats)
+    } else {
+        walk::<false>(stack, (wi, wo, false), rng, stats)
+    }
+}
+
+/// Whether a path from `wi` with the chain from `wo` uses the three-way strategies: where
+/// `three_way` allows them and they pay. Over a clear gap, near the base's specular peak, the
+/// chain connection alone samples the single bounce well and the other strategies only cost
+/// time and dilute its weight. Over a scattering gap, only a narrow base under a gap that
+/// keeps light directional gains from them (see `scattering_gap_pays`).
+fn three_way_pays(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
+    three_way(stack, wi, wo)
+        && if scattering_depth(stack, 1, None) > 0.0 {
+            scattering_gap_pays(stack) && (off_peak(stack, wi, wo) || base_narrower(stack))
+        } else {
+            off_peak(stack, wi, wo)
+        }
+}
+
+/// Whether a path without the three-way strategies may use the camera vertex, the split
+/// entry or the peak potential (each then decides for itself).
+fn full_strategies(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
+    let exit = Exit {
+        top: wo.z > 0.0,
+        n: stack.n(),
+    };
+    let n1 = exit_samples(stack, exit, false);
+    Camera::gap(stack, exit).is_some()
+        || split_entry(stack, exit, n1, wi, wo).is_some()
+        || potential_applies(stack, exit, wi)
+}
+
+/// `light_path`, with (`FULL`) or without the strategies `full_strategies` names, and with
+/// the three-way strategies where `tw` (`three_way_pays`).
+fn walk<const FULL: bool>(
+    stack: &Stack,
+    (wi, wo, tw): (Vec3, Vec3, bool),
     rng: &mut Sampler,
     stats: &mut PathStats,
 ) -> Rgb {
@@ -1398,23 +1459,13 @@ pub fn light_path(
     };
     let mut chain = Chain::new(stack, exit, wo, rng.next_u64());
     let mut f = Rgb::ZERO;
-    let tw = three_way(stack, wi, wo);
+    let tw = FULL && tw;
     // Scattering depth of the gap under the top, for the three-way weights.
     let depth1 = if tw {
         scattering_depth(stack, 1, None)
     } else {
         0.0
     };
-    // Over a clear gap, near the base's specular peak, the chain connection alone samples the
-    // single bounce well and the other strategies only cost time and dilute its weight.
-    // Over a scattering gap, only a narrow base under a gap that keeps light directional gains
-    // from them (see `scattering_gap_pays`).
-    let tw = tw
-        && if depth1 > 0.0 {
-            scattering_gap_pays(stack) && (off_peak(stack, wi, wo) || base_narrower(stack))
-        } else {
-            off_peak(stack, wi, wo)
-        };
     // At medium vertices (many per path in dense media) the third strategy pays off only
     // for a narrow lobe below; elsewhere those paths keep the two-way weights.
     let tw_medium = tw && {
@@ -1441,7 +1492,11 @@ pub fn light_path(
         None
     };
     let refl2 = refl.and_then(|r| Reflected2::new(stack, &r, depth1, rng));
-    let cam = Camera::new(stack, &mut chain, exit, rng);
+    let cam = if FULL {
+        Camera::new(stack, &mut chain, exit, rng)
+    } else {
+        None
+    };
     // The last vertex that sent light into the camera's gap: its depth and its density.
     let mut cam_prev: Option<(f32, f32)> = None;
     if let Some(r) = refl {
@@ -1464,7 +1519,7 @@ pub fn light_path(
     }
     let mut medium_vertices = 0u32;
     let weighted_medium_vertices = weighted_medium_vertices(stack);
-    let split = split_entry(stack, exit, chain.n1, wi, wo).filter(|_| !tw);
+    let split = split_entry(stack, exit, chain.n1, wi, wo).filter(|_| FULL && !tw);
     // Entry refractions that share the next chain connection (`split_entry`), and the
     // multiplicity that connection gives the walk's exit that competes with it.
     let mut shared = 1.0f32;
@@ -1477,7 +1532,11 @@ pub fn light_path(
     // throughput before the flight (`first_collision`): made if that flight collides in the
     // slab under the entry (0 in the channels that made it at the entry).
     let mut first: Option<Rgb> = None;
-    let potential = peak_potential(stack, exit, &mut chain, wi);
+    let potential = if FULL {
+        peak_potential(stack, exit, &mut chain, wi)
+    } else {
+        None
+    };
     let entry_scale = roulette_entry_scale(stack, wi);
     let survivor = roulette_survivor(stack, wi, wo) * entry_scale;
     for _ in 0..PATH_CAP {
@@ -1828,7 +1887,7 @@ mod tests {
     use crate::stack::{resolve_into, Reduce};
     use crate::LayeredShadingPoint;
 
-    fn channels(json: &str) -> Rgb {
+    fn stack(json: &str) -> Stack {
         let m = crate::json::material_from_json(json.as_bytes(), None).unwrap();
         let p = LayeredShadingPoint {
             uv: [0.5; 2],
@@ -1839,7 +1898,107 @@ mod tests {
         };
         let mut stack = Stack::new();
         resolve_into(&m, &p, Reduce::All, &mut |_| {}, &mut stack).unwrap();
+        stack
+    }
+
+    fn channels(json: &str) -> Rgb {
+        let stack = stack(json);
         unconditional_channels(&stack, &stack.slabs_of(1)[0])
+    }
+
+    /// Where `light_path` runs the walk without the strategies for glossy bases, peaked media
+    /// and narrow lobes, the walk with them gives the same value path by path (none of them
+    /// applied there): a coated diffuse with a coloured medium, three media over a Lambertian
+    /// base, a thin slab under a rough coat, two media over a rough metal (whose three-way
+    /// strategies do not pay), over the bench's direction pairs; and the check does pick the
+    /// full walk for a peaked medium, a narrow base over a clear gap and a split entry.
+    #[test]
+    fn the_walk_without_the_glossy_strategies_is_the_same_walk() {
+        let coat = |a: f32| format!(r#"{{"interface": "dielectric", "ior": 1.5, "alpha": {a}}}"#);
+        let medium = |t: f32, s: &str, a: &str, g: f32| {
+            format!(
+                r#"{{"medium": {{"thickness": {t}, "sigma_t": {s}, "albedo": {a}, "g": {g}}}}}"#
+            )
+        };
+        let metal = |a: f32| {
+            format!(
+                r#"{{"interface": "conductor", "eta": [1.66, 0.88, 0.52], "k": [9.22, 6.27, 4.84], "alpha": {a}}}"#
+            )
+        };
+        let diffuse = r#"{"interface": "diffuse", "albedo": 0.8}"#;
+        let null = r#"{"interface": "null"}"#;
+        let simple = [
+            vec![
+                coat(0.001),
+                medium(1.0, "[0.6, 1.2, 2.4]", "[0.95, 0.6, 0.2]", 0.0),
+                diffuse.into(),
+            ],
+            vec![
+                coat(0.001),
+                medium(0.3, "2.0", "0.9", 0.0),
+                null.into(),
+                medium(0.3, "[1.0, 2.0, 3.0]", "[0.8, 0.5, 0.3]", 0.3),
+                null.into(),
+                medium(0.3, "1.0", "0.95", 0.0),
+                diffuse.into(),
+            ],
+            vec![
+                coat(0.15),
+                medium(0.05, "[0.5, 1.0, 2.0]", "0.6", 0.0),
+                diffuse.into(),
+            ],
+            vec![
+                coat(0.01),
+                medium(0.5, "3.0", "[0.15, 0.35, 0.9]", 0.4),
+                null.into(),
+                medium(0.5, "[2.5, 1.5, 0.6]", "[0.2, 0.3, 0.6]", 0.2),
+                metal(0.15),
+            ],
+        ];
+        let pairs = [
+            (0.0, 0.0, 0.0, 0.0),
+            (60.0, 0.0, 40.0, 180.0),
+            (85.0, 0.0, 80.0, 180.0),
+            (30.0, 0.0, 31.0, 180.0),
+            (30.0, 0.0, 45.0, 90.0),
+        ];
+        let dir = |t: f32, p: f32| {
+            let (t, p) = (t.to_radians(), p.to_radians());
+            Vec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos())
+        };
+        for layers in &simple {
+            let s = stack(&format!(r#"{{"layers": [{}]}}"#, layers.join(",")));
+            for &(ti, pi, to, po) in &pairs {
+                let (wi, wo) = (dir(ti, pi), dir(to, po));
+                assert!(!three_way_pays(&s, wi, wo) && !full_strategies(&s, wi, wo));
+                for seed in 0..2000u64 {
+                    let mut stats = PathStats::default();
+                    let mut a = Sampler::new(seed);
+                    let mut b = Sampler::new(seed);
+                    let full = walk::<true>(&s, (wi, wo, false), &mut a, &mut stats);
+                    let lean = walk::<false>(&s, (wi, wo, false), &mut b, &mut stats);
+                    assert_eq!(full, lean, "{layers:?} at {ti}/{to}, seed {seed}");
+                }
+            }
+        }
+        let (wi, wo) = (dir(30.0, 0.0), dir(45.0, 90.0));
+        let peaked = stack(&format!(
+            r#"{{"layers": [{}, {}, {}]}}"#,
+            coat(0.1),
+            medium(0.5, "3.0", "0.8", 0.7),
+            diffuse
+        ));
+        assert!(full_strategies(&peaked, wi, wo), "camera vertex");
+        let narrow = stack(&format!(
+            r#"{{"layers": [{}, {}]}}"#,
+            coat(0.01),
+            metal(0.025)
+        ));
+        assert!(full_strategies(&narrow, wi, wo), "peak potential");
+        let glossy = stack(&format!(r#"{{"layers": [{}, {}]}}"#, coat(0.1), metal(0.1)));
+        let near = (dir(30.0, 0.0), dir(31.0, 180.0));
+        assert!(full_strategies(&glossy, near.0, near.1), "split entry");
+        assert!(three_way_pays(&glossy, wi, wo), "three-way, off the peak");
     }
 
     /// The channels that take the first collision's expectation at the entry, on the bench's

@@ -192,11 +192,11 @@ impl Slab {
     /// throughput before the flight and after a collision. With the first, the throughput of
     /// a flight that passes keeps its sum over the channels whatever the flight's length; with
     /// the second, that of a collision (the sum of `beta albedo`); in between, a channel the
-    /// medium absorbs draws fewer of the flights of the channels that go on. Measured per channel against the first (relative
-    /// variance of one eval path, the time the same; docs/benchmarks.md 0.4.4): the coffee
-    /// machine 1.3x in R, 1.1-1.36x in G but at grazing 0.82x, 0.7-1.0x in B (where it leads
-    /// the random walk 9-15x), the mugs, car paint and the red mugs 0.98-1.36x, the random
-    /// walk and `layered_sample`'s weights alike.
+    /// medium absorbs draws fewer of the flights of the channels that go on. Measured per
+    /// channel against the first (relative variance of one eval path, the time the same;
+    /// docs/benchmarks.md 0.4.4): the coffee machine 1.3x in R, 1.1-1.36x in G but at grazing
+    /// 0.82x, 0.7-1.0x in B (where it leads the random walk 9-15x), the mugs, car paint and the
+    /// red mugs 0.98-1.36x, the random walk and `layered_sample`'s weights alike.
     #[inline]
     pub fn mixture(&self, beta: Rgb) -> Rgb {
         beta * self.albedo.abs().sqrt()

@@ -223,6 +223,14 @@ struct Exit {
 }
 
 impl Exit {
+    /// The exit of a path whose chain starts from `wo`: the top when `wo` points up.
+    fn of(stack: &Stack, wo: Vec3) -> Exit {
+        Exit {
+            top: wo.z > 0.0,
+            n: stack.n(),
+        }
+    }
+
     /// Chain index (gaps away from the exit gap) of gap `g`.
     #[inline]
     fn k(&self, g: usize) -> usize {
@@ -1435,10 +1443,7 @@ fn three_way_pays(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
 /// Whether a path without the three-way strategies may use the camera vertex, the split
 /// entry or the peak potential (each then decides for itself).
 fn full_strategies(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
-    let exit = Exit {
-        top: wo.z > 0.0,
-        n: stack.n(),
-    };
+    let exit = Exit::of(stack, wo);
     let n1 = exit_samples(stack, exit, false);
     Camera::gap(stack, exit).is_some()
         || split_entry(stack, exit, n1, wi, wo).is_some()
@@ -1453,10 +1458,7 @@ fn walk<const FULL: bool>(
     rng: &mut Sampler,
     stats: &mut PathStats,
 ) -> Rgb {
-    let exit = Exit {
-        top: wo.z > 0.0,
-        n: stack.n(),
-    };
+    let exit = Exit::of(stack, wo);
     let mut chain = Chain::new(stack, exit, wo, rng.next_u64());
     let mut f = Rgb::ZERO;
     let tw = FULL && tw;
@@ -1519,7 +1521,11 @@ fn walk<const FULL: bool>(
     }
     let mut medium_vertices = 0u32;
     let weighted_medium_vertices = weighted_medium_vertices(stack);
-    let split = split_entry(stack, exit, chain.n1, wi, wo).filter(|_| FULL && !tw);
+    let split = if FULL {
+        split_entry(stack, exit, chain.n1, wi, wo).filter(|_| !tw)
+    } else {
+        None
+    };
     // Entry refractions that share the next chain connection (`split_entry`), and the
     // multiplicity that connection gives the walk's exit that competes with it.
     let mut shared = 1.0f32;
@@ -1908,52 +1914,25 @@ mod tests {
 
     /// Where `light_path` runs the walk without the strategies for glossy bases, peaked media
     /// and narrow lobes, the walk with them gives the same value path by path (none of them
-    /// applied there): a coated diffuse with a coloured medium, three media over a Lambertian
-    /// base, a thin slab under a rough coat, two media over a rough metal (whose three-way
-    /// strategies do not pay), over the bench's direction pairs; and the check does pick the
+    /// applied there): the bench's coffee machine (a coloured medium over a Lambertian base),
+    /// the mug's left half (three media), the table (a thin slab under a rough coat) and car
+    /// paint (two media over a rough metal, whose three-way strategies do not pay), over the
+    /// bench's direction pairs; and the check does pick the
     /// full walk for a peaked medium, a narrow base over a clear gap and a split entry.
     #[test]
     fn the_walk_without_the_glossy_strategies_is_the_same_walk() {
         let coat = |a: f32| format!(r#"{{"interface": "dielectric", "ior": 1.5, "alpha": {a}}}"#);
-        let medium = |t: f32, s: &str, a: &str, g: f32| {
-            format!(
-                r#"{{"medium": {{"thickness": {t}, "sigma_t": {s}, "albedo": {a}, "g": {g}}}}}"#
-            )
-        };
         let metal = |a: f32| {
             format!(
                 r#"{{"interface": "conductor", "eta": [1.66, 0.88, 0.52], "k": [9.22, 6.27, 4.84], "alpha": {a}}}"#
             )
         };
-        let diffuse = r#"{"interface": "diffuse", "albedo": 0.8}"#;
-        let null = r#"{"interface": "null"}"#;
+        // The bench's stacks of those kinds, as the bench has them.
         let simple = [
-            vec![
-                coat(0.001),
-                medium(1.0, "[0.6, 1.2, 2.4]", "[0.95, 0.6, 0.2]", 0.0),
-                diffuse.into(),
-            ],
-            vec![
-                coat(0.001),
-                medium(0.3, "2.0", "0.9", 0.0),
-                null.into(),
-                medium(0.3, "[1.0, 2.0, 3.0]", "[0.8, 0.5, 0.3]", 0.3),
-                null.into(),
-                medium(0.3, "1.0", "0.95", 0.0),
-                diffuse.into(),
-            ],
-            vec![
-                coat(0.15),
-                medium(0.05, "[0.5, 1.0, 2.0]", "0.6", 0.0),
-                diffuse.into(),
-            ],
-            vec![
-                coat(0.01),
-                medium(0.5, "3.0", "[0.15, 0.35, 0.9]", 0.4),
-                null.into(),
-                medium(0.5, "[2.5, 1.5, 0.6]", "[0.2, 0.3, 0.6]", 0.2),
-                metal(0.15),
-            ],
+            include_str!("../../bench/materials/coffee_machine.json"),
+            include_str!("../../bench/materials/mug_left.json"),
+            include_str!("../../bench/materials/table.json"),
+            include_str!("../../bench/materials/car_paint.json"),
         ];
         let pairs = [
             (0.0, 0.0, 0.0, 0.0),
@@ -1966,8 +1945,8 @@ mod tests {
             let (t, p) = (t.to_radians(), p.to_radians());
             Vec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos())
         };
-        for layers in &simple {
-            let s = stack(&format!(r#"{{"layers": [{}]}}"#, layers.join(",")));
+        for (i, json) in simple.into_iter().enumerate() {
+            let s = stack(json);
             for &(ti, pi, to, po) in &pairs {
                 let (wi, wo) = (dir(ti, pi), dir(to, po));
                 assert!(!three_way_pays(&s, wi, wo) && !full_strategies(&s, wi, wo));
@@ -1977,16 +1956,14 @@ mod tests {
                     let mut b = Sampler::new(seed);
                     let full = walk::<true>(&s, (wi, wo, false), &mut a, &mut stats);
                     let lean = walk::<false>(&s, (wi, wo, false), &mut b, &mut stats);
-                    assert_eq!(full, lean, "{layers:?} at {ti}/{to}, seed {seed}");
+                    assert_eq!(full, lean, "stack {i} at {ti}/{to}, seed {seed}");
                 }
             }
         }
         let (wi, wo) = (dir(30.0, 0.0), dir(45.0, 90.0));
         let peaked = stack(&format!(
-            r#"{{"layers": [{}, {}, {}]}}"#,
-            coat(0.1),
-            medium(0.5, "3.0", "0.8", 0.7),
-            diffuse
+            r#"{{"layers": [{}, {{"medium": {{"thickness": 0.5, "sigma_t": 3.0, "albedo": 0.8, "g": 0.7}}}}, {{"interface": "diffuse", "albedo": 0.8}}]}}"#,
+            coat(0.1)
         ));
         assert!(full_strategies(&peaked, wi, wo), "camera vertex");
         let narrow = stack(&format!(

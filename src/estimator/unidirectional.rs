@@ -483,34 +483,54 @@ fn first_collision(
 /// Mean cosine below which a slab counts as isotropic for `unconditional_channels`.
 const ISOTROPIC_G: f32 = 0.05;
 
-/// Where the return of light that passes the slab, and of what follows a collision there,
-/// stays below this fraction of the slab's albedo, a channel makes the first collision's
-/// connection unconditionally (see `unconditional_channels`).
+/// Over a glossy or transmitting base: where the return of light that passes the slab, and of
+/// what follows a collision there, stays below this fraction of the slab's albedo, a channel
+/// makes the first collision's connection unconditionally (see `unconditional_channels`).
 const FIRST_COLLISION_RETURN: f32 = 0.3;
+
+/// The share of diffuse light arriving at the coat from inside that the coat sends back down
+/// (a smooth dielectric of index 1.5: `1 - (1 - 0.092) / 1.5^2`), for
+/// `unconditional_channels`' model of what follows a collision.
+const COAT_RETURN: f32 = 0.6;
 
 /// The channels in which `first_collision`'s expectation is made at the entry without the
 /// condition that the flight collides in the slab, the walk then skipping that connection in
-/// those channels (per channel, so each channel's estimate stays unbiased). The conditional
-/// expectation keeps the walk's either-or of colliding or passing, whose two branches were
-/// antithetic where the light that passes brings back about as much as the collision would
-/// (a bright base or bright media below, or a high albedo whose later collisions do); where
-/// both are small against the connection, the either-or is only noise. Per channel, at normal
-/// incidence: the return of light that crosses the slab twice without a collision over the
-/// base (a Lambertian base's albedo, else 1; the slabs below by their absorption optical
-/// depth) and the second collision's share (albedo² times the slab's collision probability),
-/// against `FIRST_COLLISION_RETURN` times the albedo; isotropic slabs only (car paint's
-/// g 0.4 slab lost 0.6-0.8× in R). Measured on the bench against the conditional expectation
-/// (relative variance, the time the same): the red mugs' G/B 3.3-8.9×, the coffee machine's
-/// B 4×, the table's B 2-4×; the channels it leaves alone would have lost up to 0.6×
-/// (the coffee machine's G, the table's G 0.75×) or gained up to 1.5× (the mug's left half).
+/// those channels (per channel, so each channel's estimate stays unbiased). With `p` the
+/// chance to collide, `c` the connection given a collision, `l` what the path brings back
+/// after it and `r` what it brings back if it passes, the conditional expectation's variance
+/// exceeds the unconditional one's by `p c (1 - p) (c + 2 (l - r))`: the either-or pays
+/// where passing light brings back more than what follows a collision and half its
+/// connection (a bright base or bright media below); elsewhere it is only noise. Isotropic slabs only (car paint's
+/// g 0.4 slab lost 0.6-0.8x in R); per channel, at normal incidence:
+///
+/// * Over a Lambertian base, by that sign, in units of the light the base returns: `c` the
+///   isotropic phase function times the mean transmittance to the top over the collision's
+///   depth, `r` the base (times the slabs below by their absorption depth) seen through the
+///   slab by its absorption over a diffuse path (twice its depth), less the base's direct
+///   return where the entry made it (`uncollided_entry`); `l` the scattered light, half going
+///   down, half up and sent back by the coat (`COAT_RETURN`), returning as passing light
+///   does, and its next collision's connection.
+/// * Over other bases (a lobe whose return depends on the directions), where both returns,
+///   light that crosses the slab twice without a collision and the second collision's share
+///   (albedo² times the collision probability), stay below `FIRST_COLLISION_RETURN` times the
+///   albedo.
+///
+/// Measured on the bench against the conditional expectation (relative variance, the time
+/// the same): the red mugs' G/B 3.3-8.9x, the coffee machine's B 4x, the table's B 2-4x, the
+/// mug's left half G 1.09-1.23x and B 1.44-1.50x, GHZ18's coated diffuse R 1.10-1.16x; the
+/// coffee machine's R 0.96x (the model's one miss); the channels left alone would have lost
+/// up to 0.6x (the coffee machine's G, the table's G). The first rule alone had left the
+/// mug's and GHZ18's channels out.
 #[inline(never)]
-fn unconditional_channels(stack: &Stack, slab: &crate::medium::Slab) -> Rgb {
+fn unconditional_channels(stack: &Stack, slab: &crate::medium::Slab, uncollided: Rgb) -> Rgb {
+    use crate::interface::Kind;
     let isotropic = matches!(slab.phase, crate::medium::Phase::Hg(g) if g.abs() < ISOTROPIC_G);
     if !isotropic {
         return Rgb::ZERO;
     }
-    let mut below = match stack.interfaces.last().map(|it| &it.kind) {
-        Some(crate::interface::Kind::Diffuse { albedo }) => *albedo,
+    let base = stack.interfaces.last().map(|it| &it.kind);
+    let mut below = match base {
+        Some(Kind::Diffuse { albedo }) => *albedo,
         _ => Rgb::ONE,
     };
     for g in 1..stack.n() {
@@ -521,11 +541,24 @@ fn unconditional_channels(stack: &Stack, slab: &crate::medium::Slab) -> Rgb {
         }
     }
     let a = slab.albedo;
+    let tau = slab.sigma_t * slab.thickness;
     // One crossing's transmittance; two crossings are its square.
-    let once = crate::medium::attenuation(slab.sigma_t * slab.thickness);
+    let once = crate::medium::attenuation(tau);
+    let mut share = Rgb::ZERO;
+    if let Some(Kind::Diffuse { .. }) = base {
+        for c in 0..3 {
+            let connection = 0.25 * a[c] * 0.5 * (1.0 + once[c]);
+            let back = below[c] * (-2.0 * tau[c] * (1.0 - a[c])).exp();
+            let passed = back - below[c] * uncollided[c] * once[c] * once[c];
+            let later = a[c] * (0.5 * (1.0 + COAT_RETURN) * back + (1.0 - once[c]) * connection);
+            if a[c] > 0.0 && connection + 2.0 * (later - passed) > 0.0 {
+                share[c] = 1.0;
+            }
+        }
+        return share;
+    }
     let passed = once * once * below;
     let later = a * a * (Rgb::ONE - once);
-    let mut share = Rgb::ZERO;
     for c in 0..3 {
         if a[c] > 0.0 && passed[c] + later[c] < FIRST_COLLISION_RETURN * a[c] {
             share[c] = 1.0;
@@ -1790,7 +1823,8 @@ fn walk<const FULL: bool>(
                     if let Some((connection, p)) =
                         first_collision(stack, exit, &mut chain, cam, beta, s.dir)
                     {
-                        let share = unconditional_channels(stack, &stack.slabs_of(1)[0]);
+                        let made = uncollided.map_or(Rgb::ZERO, |(_, _, share)| share);
+                        let share = unconditional_channels(stack, &stack.slabs_of(1)[0], made);
                         f += beta * connection * share;
                         first = Some(connection / p * (Rgb::ONE - share));
                     }
@@ -1908,8 +1942,13 @@ mod tests {
     }
 
     fn channels(json: &str) -> Rgb {
+        channels_made(json, Rgb::ZERO)
+    }
+
+    /// `channels` where the entry made the base's uncollided connection in `made`.
+    fn channels_made(json: &str, made: Rgb) -> Rgb {
         let stack = stack(json);
-        unconditional_channels(&stack, &stack.slabs_of(1)[0])
+        unconditional_channels(&stack, &stack.slabs_of(1)[0], made)
     }
 
     /// Where `light_path` runs the walk without the strategies for glossy bases, peaked media
@@ -2007,5 +2046,21 @@ mod tests {
             {{"interface": "null"}}, {{"medium": {{"thickness": 0.3, "sigma_t": 1.0, "albedo": 0.95, "g": 0.0}}}}, {{"interface": "diffuse", "albedo": 1.0}}]}}"#
         );
         assert_eq!(channels(&bright), Rgb::ZERO);
+        // The mug's left half: a bright slab over media that absorb G and B before the white
+        // base gives their light back.
+        let left = format!(
+            r#"{{"layers": [{coat}, {{"medium": {{"thickness": 0.3, "sigma_t": 2.0, "albedo": 0.9, "g": 0.0}}}},
+            {{"interface": "null"}}, {{"medium": {{"thickness": 0.3, "sigma_t": [1.0, 2.0, 3.0], "albedo": [0.8, 0.5, 0.3], "g": 0.3}}}},
+            {{"interface": "null"}}, {{"medium": {{"thickness": 0.3, "sigma_t": 1.0, "albedo": 0.95, "g": 0.0}}}}, {{"interface": "diffuse", "albedo": 1.0}}]}}"#
+        );
+        assert_eq!(channels(&left), Rgb::new(0.0, 1.0, 1.0));
+        // GHZ18's coated diffuse in R (albedo 0.5 over a base of 0.8): passing light brings
+        // back little once the entry has made the base's direct return, else the either-or.
+        let ghz = format!(
+            r#"{{"layers": [{coat}, {{"medium": {{"thickness": 1.0, "sigma_t": 1.0, "albedo": [0.5, 0.95, 0.95], "g": 0.0}}}},
+            {{"interface": "diffuse", "albedo": 0.8}}]}}"#
+        );
+        assert_eq!(channels_made(&ghz, Rgb::new(1.0, 0.0, 0.0)).x, 1.0);
+        assert_eq!(channels(&ghz).x, 0.0);
     }
 }

@@ -162,6 +162,22 @@ impl Slab {
         }
     }
 
+    /// The phase function for light arriving from `a`, for several leaving directions (a
+    /// vertex's connections and its sampled direction's density): what depends on `a` alone,
+    /// an SGGX medium's projected area, is computed once.
+    #[inline(always)]
+    pub fn phase_from(&self, a: Vec3) -> PhaseFrom<'_> {
+        let sigma = match &self.phase {
+            Phase::Hg(_) => 1.0,
+            Phase::Sggx(d) => d.sigma(a),
+        };
+        PhaseFrom {
+            phase: &self.phase,
+            a,
+            sigma,
+        }
+    }
+
     /// Samples the direction after a collision of light propagating along `dir`, exactly by
     /// the phase function (weight 1).
     #[inline(always)]
@@ -256,6 +272,26 @@ impl Slab {
             Flight::Pass {
                 weight: safe_div(tr, (p * tr).element_sum()),
             }
+        }
+    }
+}
+
+/// `Slab::phase` from one arriving direction (`Slab::phase_from`).
+#[derive(Clone, Copy)]
+pub struct PhaseFrom<'a> {
+    phase: &'a Phase,
+    a: Vec3,
+    /// The SGGX projected area along `a` (1 for Henyey-Greenstein).
+    sigma: f32,
+}
+
+impl PhaseFrom<'_> {
+    /// `Slab::phase(a, b)`.
+    #[inline(always)]
+    pub fn eval(&self, b: Vec3) -> f32 {
+        match self.phase {
+            Phase::Hg(g) => phase(self.a, b, *g),
+            Phase::Sggx(d) => d.phase_sigma(self.a, self.sigma, b),
         }
     }
 }

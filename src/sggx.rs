@@ -192,13 +192,23 @@ impl Sggx {
     /// leaving along `b`: `D(h) / (4 sigma(a))`.
     #[inline]
     pub fn phase(&self, a: Vec3, b: Vec3) -> f32 {
+        self.phase_sigma(a, self.sigma(a), b)
+    }
+
+    /// `phase` with `sigma(a)` given: a vertex evaluates several leaving directions for one
+    /// arriving direction.
+    #[inline]
+    pub fn phase_sigma(&self, a: Vec3, sigma_a: f32, b: Vec3) -> f32 {
         let h = a + b;
         let len2 = h.length_squared();
         if !(len2 > 1e-12) {
             // Straight through: only edge-on flakes, a set of measure zero.
             return 0.0;
         }
-        self.d(h / len2.sqrt()) / (4.0 * self.sigma(a))
+        // D at h / |h| without normalising h: the quadratic form scales by |h|^2.
+        let l = self.local(h);
+        let q = (l * l).dot(self.inv_lambda);
+        self.d_norm * (len2 * len2) / (q * q) / (4.0 * sigma_a)
     }
 
     /// A normal visible from `w` (unit), with density `max(0, w.m) D(m) / sigma(w)`: the

@@ -329,8 +329,9 @@ fn walk(stack: &Stack, src: Vec3, dst: Vec3, rng: &mut Sampler, stats: &mut Path
                 let (g, s) = (pos.gap, pos.slab as usize);
                 let slab = &stack.slabs_of(g)[s];
                 let at = stack.depth_at(g, s, pos.z);
+                let from = slab.phase_from(-dir);
                 for e in chain.iter().filter(|e| e.gap == g) {
-                    let p = slab.phase(-dir, e.p);
+                    let p = from.eval(e.p);
                     let tr = stack.transmittance_from(&at, e.p);
                     f += beta * p * tr * e.a * power(e.pdf, p);
                 }
@@ -340,7 +341,7 @@ fn walk(stack: &Stack, src: Vec3, dst: Vec3, rng: &mut Sampler, stats: &mut Path
                     let x = &stack.interfaces[x];
                     let fx = x.eval(-d, t.w);
                     if fx != Rgb::ZERO {
-                        let w = power(slab.phase(-dir, d), x.pdf_transmission(t.w, -d));
+                        let w = power(from.eval(d), x.pdf_transmission(t.w, -d));
                         f += beta * stack.transmittance_from(&at, d) * fx * t.end * w;
                     }
                 }

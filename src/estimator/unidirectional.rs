@@ -1597,11 +1597,13 @@ fn walk<const FULL: bool>(
                 // The vertex, for the transmittances of both connections.
                 let at = stack.depth_at(pos.gap, pos.slab as usize, pos.z);
                 let in_cam = cam.filter(|c| c.gap == pos.gap);
+                // Every evaluation at this vertex arrives along `dir`.
+                let from = slab.phase_from(-dir);
                 if let Some(v) = first.take().filter(|_| pos.slab == 0) {
                     f += beta_flight * v;
                 } else if let Some(l) = chain.get(stack, exit, exit.k(pos.gap)) {
                     let t = stack.transmittance_from(&at, l.u);
-                    let ph = slab.phase(-dir, l.u);
+                    let ph = from.eval(l.u);
                     let w = match (in_cam, cam_prev) {
                         (Some(c), Some((zx, px))) => {
                             c.walk_weight(slab, pos.z, dir, zx, px, ph, t.x)
@@ -1611,7 +1613,7 @@ fn walk<const FULL: bool>(
                     f += beta * ph * t * l.a * w;
                     if let Some((m, mirror)) = l.mirror {
                         let t = stack.transmittance_from(&at, m);
-                        f += beta * slab.phase(-dir, m) * t * mirror * l.a;
+                        f += beta * from.eval(m) * t * mirror * l.a;
                     }
                 }
                 // The three-way weights are a function of the path, so they apply whether or
@@ -1625,20 +1627,20 @@ fn walk<const FULL: bool>(
                 if let (true, Some(r)) = (in_gap1, refl) {
                     // Down to the interface below along the reflected link.
                     let d = -r.up;
-                    let p = slab.phase(-dir, d);
+                    let p = from.eval(d);
                     let t = stack.transmittance_from(&at, d);
                     let cross = if grey_gap1 { t.x } else { crossing(depth, d) };
                     f += beta * p * t * r.a * r.weight(p * cross, 0.0, 1.0);
                 }
                 if let Some(c) = in_cam {
-                    let px = slab.phase(-dir, c.d);
+                    let px = from.eval(c.d);
                     f += beta * c.connect(pos.z, Rgb::splat(px), px);
                 }
                 let new_dir = slab.sample_phase(dir, rng.next2());
                 let down_in_gap1 = in_gap1 && new_dir.z < 0.0;
                 // The density of the sampled direction, for the weights that need it.
                 let p_new = if in_cam.is_some() || down_in_gap1 {
-                    slab.phase(-dir, new_dir)
+                    from.eval(new_dir)
                 } else {
                     0.0
                 };

@@ -180,7 +180,8 @@ impl Sggx {
         (l * l).dot(self.lambda).sqrt()
     }
 
-    /// The normal distribution at the unit normal `m`.
+    /// The normal distribution at the unit normal `m`; for any other `m`, the distribution at
+    /// `m / |m|` times `|m|^-4`.
     #[inline]
     pub fn d(&self, m: Vec3) -> f32 {
         let l = self.local(m);
@@ -205,10 +206,8 @@ impl Sggx {
             // Straight through: only edge-on flakes, a set of measure zero.
             return 0.0;
         }
-        // D at h / |h| without normalising h: the quadratic form scales by |h|^2.
-        let l = self.local(h);
-        let q = (l * l).dot(self.inv_lambda);
-        self.d_norm * (len2 * len2) / (q * q) / (4.0 * sigma_a)
+        // D at h / |h| without normalising h: D is homogeneous of degree -4.
+        self.d(h) * (len2 * len2) / (4.0 * sigma_a)
     }
 
     /// A normal visible from `w` (unit), with density `max(0, w.m) D(m) / sigma(w)`: the

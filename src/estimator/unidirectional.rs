@@ -500,8 +500,8 @@ const COAT_RETURN: f32 = 0.6;
 /// after it and `r` what it brings back if it passes, the conditional expectation's variance
 /// exceeds the unconditional one's by `p c (1 - p) (c + 2 (l - r))`: the either-or pays
 /// where passing light brings back more than what follows a collision and half its
-/// connection (a bright base or bright media below); elsewhere it is only noise. Isotropic slabs only (car paint's
-/// g 0.4 slab lost 0.6-0.8x in R); per channel, at normal incidence:
+/// connection (a bright base or bright media below); elsewhere it is only noise. Isotropic
+/// slabs only (car paint's g 0.4 slab lost 0.6-0.8x in R); per channel, at normal incidence:
 ///
 /// * Over a Lambertian base, by that sign, in units of the light the base returns: `c` the
 ///   isotropic phase function times the mean transmittance to the top over the collision's
@@ -546,9 +546,11 @@ fn unconditional_channels(stack: &Stack, slab: &crate::medium::Slab, uncollided:
     let once = crate::medium::attenuation(tau);
     let mut share = Rgb::ZERO;
     if let Some(Kind::Diffuse { .. }) = base {
+        // Through the slab over a diffuse path: twice its absorption depth.
+        let up = crate::medium::attenuation(2.0 * tau * (Rgb::ONE - a));
         for c in 0..3 {
             let connection = 0.25 * a[c] * 0.5 * (1.0 + once[c]);
-            let back = below[c] * (-2.0 * tau[c] * (1.0 - a[c])).exp();
+            let back = below[c] * up[c];
             let passed = back - below[c] * uncollided[c] * once[c] * once[c];
             let later = a[c] * (0.5 * (1.0 + COAT_RETURN) * back + (1.0 - once[c]) * connection);
             if a[c] > 0.0 && connection + 2.0 * (later - passed) > 0.0 {

@@ -91,6 +91,18 @@ impl Interface {
         !matches!(self.kind, Kind::Dielectric)
     }
 
+    /// The albedo of a Lambertian interface without a normal map, whose BSDF, density and
+    /// sampler are closed forms in the stack frame: `eval`, `pdf` and `sample` take them
+    /// without the frame and microfacet dispatch (the same values; a walk over a Lambertian
+    /// base evaluates it at every vertex, and the default estimator once per exit sample).
+    #[inline]
+    fn plain_lambertian(&self) -> Option<Rgb> {
+        match self.kind {
+            Kind::Diffuse { albedo } if self.frame.is_none() => Some(albedo),
+            _ => None,
+        }
+    }
+
     #[inline]
     fn local(&self, w: Vec3) -> Vec3 {
         match &self.frame {
@@ -167,6 +179,13 @@ impl Interface {
     /// Projected BSDF fc(a -> b) = f(a -> b) |cos b| (non-delta part). With multiple
     /// scattering this is an unbiased estimate (each call draws a fresh walk).
     pub fn eval(&self, a: Vec3, b: Vec3) -> Rgb {
+        if let Some(albedo) = self.plain_lambertian() {
+            return if a.z <= 0.0 || b.z <= 0.0 {
+                Rgb::ZERO
+            } else {
+                albedo / PI * b.z.abs()
+            };
+        }
         if self.smooth {
             return Rgb::ZERO;
         }
@@ -276,6 +295,13 @@ impl Interface {
 
     /// Density of `sample(a, .)` producing `b` (solid angle; non-delta part).
     pub fn pdf(&self, a: Vec3, b: Vec3) -> f32 {
+        if self.plain_lambertian().is_some() {
+            return if a.z <= 0.0 || b.z <= 0.0 {
+                0.0
+            } else {
+                b.z / PI
+            };
+        }
         if self.smooth {
             return 0.0;
         }
@@ -467,6 +493,18 @@ impl Interface {
     /// `entry_reflection(F, below)` (`BY_FRESNEL`: by F; normal maps and multiple scattering
     /// keep their own walks).
     fn sample_with(&self, a: Vec3, u: [f32; 3], exact: bool, below: f32) -> Option<Scatter> {
+        if let Some(albedo) = self.plain_lambertian() {
+            if a.z <= 0.0 {
+                return None;
+            }
+            let b = cosine_hemisphere([u[0], u[1]]);
+            let pdf = b.z / PI;
+            return (b.z > 0.0 && pdf > 0.0).then_some(Scatter {
+                dir: b,
+                weight: albedo,
+                pdf,
+            });
+        }
         if let Some(t) = self.tilt() {
             // Exact: the single-scattering paths (closed-form density), weighted by the walk's
             // estimate of the BSDF; otherwise the walk itself.

@@ -1454,10 +1454,13 @@ pub fn light_path(
     stats: &mut PathStats,
 ) -> Rgb {
     let tw = three_way_pays(stack, wi, wo);
-    if tw || full_strategies(stack, wi, wo) {
-        walk::<true>(stack, (wi, wo, tw), rng, stats)
+    let exit = Exit::of(stack, wo);
+    // The chain's samples of link 1, counted once for the dispatch and the walk.
+    let n1 = exit_samples(stack, exit, tw);
+    if tw || full_strategies(stack, exit, n1, wi, wo) {
+        walk::<true>(stack, (wi, wo, tw), n1, rng, stats)
     } else {
-        walk::<false>(stack, (wi, wo, false), rng, stats)
+        walk::<false>(stack, (wi, wo, false), n1, rng, stats)
     }
 }
 
@@ -1475,21 +1478,21 @@ fn three_way_pays(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
         }
 }
 
-/// Whether a path without the three-way strategies may use the camera vertex, the split
-/// entry or the peak potential (each then decides for itself).
-fn full_strategies(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
-    let exit = Exit::of(stack, wo);
-    let n1 = exit_samples(stack, exit, false);
+/// Whether a path without the three-way strategies (`n1` samples of link 1) may use the
+/// camera vertex, the split entry or the peak potential (each then decides for itself).
+fn full_strategies(stack: &Stack, exit: Exit, n1: usize, wi: Vec3, wo: Vec3) -> bool {
     Camera::gap(stack, exit).is_some()
         || split_entry(stack, exit, n1, wi, wo).is_some()
         || potential_applies(stack, exit, wi)
 }
 
-/// `light_path`, with (`FULL`) or without the strategies `full_strategies` names, and with
-/// the three-way strategies where `tw` (`three_way_pays`).
+/// `light_path`, with (`FULL`) or without the strategies `full_strategies` names, with the
+/// three-way strategies where `tw` (`three_way_pays`) and `n1` samples of link 1
+/// (`exit_samples`).
 fn walk<const FULL: bool>(
     stack: &Stack,
     (wi, wo, tw): (Vec3, Vec3, bool),
+    n1: usize,
     rng: &mut Sampler,
     stats: &mut PathStats,
 ) -> Rgb {
@@ -1518,7 +1521,7 @@ fn walk<const FULL: bool>(
             .slabs_of(1)
             .iter()
             .all(|s| s.scatters && s.sigma_t.x == s.sigma_t.y && s.sigma_t.x == s.sigma_t.z);
-    chain.n1 = exit_samples(stack, exit, tw);
+    chain.n1 = n1;
     // The chain connection's samples at the first base vertex under the three-way MIS (the
     // walk's vertex 2: the gap under the top does not scatter when `n1 > 1`).
     let n_first = if tw { chain.n1 as f32 } else { 1.0 };
@@ -1928,6 +1931,12 @@ pub fn sample_path(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `full_strategies` as `light_path` asks it, off the three-way strategies.
+    fn full(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
+        let exit = Exit::of(stack, wo);
+        full_strategies(stack, exit, exit_samples(stack, exit, false), wi, wo)
+    }
     use crate::stack::{resolve_into, Reduce};
     use crate::LayeredShadingPoint;
 
@@ -1992,13 +2001,14 @@ mod tests {
             let s = stack(json);
             for &(ti, pi, to, po) in &pairs {
                 let (wi, wo) = (dir(ti, pi), dir(to, po));
-                assert!(!three_way_pays(&s, wi, wo) && !full_strategies(&s, wi, wo));
+                assert!(!three_way_pays(&s, wi, wo) && !full(&s, wi, wo));
+                let n1 = exit_samples(&s, Exit::of(&s, wo), false);
                 for seed in 0..2000u64 {
                     let mut stats = PathStats::default();
                     let mut a = Sampler::new(seed);
                     let mut b = Sampler::new(seed);
-                    let full = walk::<true>(&s, (wi, wo, false), &mut a, &mut stats);
-                    let lean = walk::<false>(&s, (wi, wo, false), &mut b, &mut stats);
+                    let full = walk::<true>(&s, (wi, wo, false), n1, &mut a, &mut stats);
+                    let lean = walk::<false>(&s, (wi, wo, false), n1, &mut b, &mut stats);
                     assert_eq!(full, lean, "stack {i} at {ti}/{to}, seed {seed}");
                 }
             }
@@ -2008,16 +2018,16 @@ mod tests {
             r#"{{"layers": [{}, {{"medium": {{"thickness": 0.5, "sigma_t": 3.0, "albedo": 0.8, "g": 0.7}}}}, {{"interface": "diffuse", "albedo": 0.8}}]}}"#,
             coat(0.1)
         ));
-        assert!(full_strategies(&peaked, wi, wo), "camera vertex");
+        assert!(full(&peaked, wi, wo), "camera vertex");
         let narrow = stack(&format!(
             r#"{{"layers": [{}, {}]}}"#,
             coat(0.01),
             metal(0.025)
         ));
-        assert!(full_strategies(&narrow, wi, wo), "peak potential");
+        assert!(full(&narrow, wi, wo), "peak potential");
         let glossy = stack(&format!(r#"{{"layers": [{}, {}]}}"#, coat(0.1), metal(0.1)));
         let near = (dir(30.0, 0.0), dir(31.0, 180.0));
-        assert!(full_strategies(&glossy, near.0, near.1), "split entry");
+        assert!(full(&glossy, near.0, near.1), "split entry");
         assert!(three_way_pays(&glossy, wi, wo), "three-way, off the peak");
     }
 

@@ -96,7 +96,7 @@ impl Interface {
     /// without the frame and microfacet dispatch (the same values; a walk over a Lambertian
     /// base evaluates it at every vertex, and the default estimator once per exit sample).
     #[inline]
-    fn plain_lambertian(&self) -> Option<Rgb> {
+    pub fn plain_lambertian(&self) -> Option<Rgb> {
         match self.kind {
             Kind::Diffuse { albedo } if self.frame.is_none() => Some(albedo),
             _ => None,

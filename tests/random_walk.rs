@@ -330,7 +330,10 @@ fn agrees_over_gaps_without_scattering() {
 /// Light entering through the exit interface over a gap without scattering onto a glossy
 /// base: the entry's refraction is drawn as often as the exit link (`split_entry`), its
 /// base connections and the walk's exit sharing the MIS weights; from above over a metal
-/// (clear and absorbing gaps) and from below a rough dielectric pair (the exit below).
+/// (clear and absorbing gaps) and from below a rough dielectric pair (the exit below); and
+/// near grazing onto a Lambertian base, whose connections the refractions share, entering
+/// along either direction (off the top's reflection lobe, so the light from below is nearly
+/// all of f).
 #[test]
 fn agrees_on_split_entries() {
     let u = LayeredEstimator::Unidirectional;
@@ -379,6 +382,42 @@ fn agrees_on_split_entries() {
         dir(170.0, 0.0),
         dir(160.0, 180.0),
         4.5,
+    );
+    let absorbing = material(&[
+        LayeredLayer::dielectric(1.5, 0.2),
+        LayeredLayer::medium(0.5, [0.2, 0.8, 2.0], [0.0; 3], 0.0),
+        LayeredLayer::diffuse([0.8; 3]),
+    ]);
+    agree(
+        "coated diffuse over an absorbing gap, grazing",
+        &absorbing,
+        u,
+        dir(85.0, 0.0),
+        dir(75.0, 100.0),
+        4.5,
+    );
+    agree(
+        "coated diffuse, grazing exit",
+        &coated_diffuse(0.2, 0.8),
+        u,
+        dir(40.0, 0.0),
+        dir(80.0, 120.0),
+        4.5,
+    );
+    // A thin scattering slab keeps two exit samples but no split: a refraction that collides
+    // would carry the split's share to a later base vertex (0.5% low in R, 15 sigma here).
+    let thin = material(&[
+        LayeredLayer::dielectric(1.5, 0.15),
+        LayeredLayer::medium(0.05, [0.5, 1.0, 2.0], [0.6; 3], 0.0),
+        LayeredLayer::diffuse([0.45, 0.25, 0.12]),
+    ]);
+    agree_to(
+        "thin scattering slab over a Lambertian base, grazing",
+        &thin,
+        u,
+        (dir(85.0, 0.0), dir(75.0, 100.0)),
+        4.5,
+        (0.0004, 0.003),
     );
 }
 

@@ -396,21 +396,34 @@ const EXIT_SAMPLES_THREE_WAY: usize = 2;
 /// weight); the walk goes on from one refraction. Returns the base interface and the gap.
 /// Measured on the bench (efficiency against `n1` samples of the exit link alone): lacquered
 /// metal over clear and absorbing gaps, the teapot and pbrt's coated conductor 1.2-1.9x at
-/// the normal, oblique, grazing and near-specular pairs (4 refractions: the same). Over a
-/// Lambertian base the light comes back again and again, the single bounce is a smaller part
-/// of it, and the channel that is not absorbed loses 1.2-1.3x: one refraction there; and
-/// likewise where either direction is within `SPLIT_MAX_SIN` of grazing (the bench's 85°/80°
-/// pair: 0.85x in the metal's bright channel): its refraction lies near the critical angle,
-/// and the light the base sends back along it is trapped by total internal reflection.
+/// the normal, oblique, grazing and near-specular pairs (4 refractions: the same). Where
+/// either direction is within `SPLIT_MAX_SIN` of grazing (the bench's 85°/80° pair) a glossy
+/// base loses (0.85x in the metal's bright channel: its refraction lies near the critical
+/// angle, and the light the base sends back along it is trapped by total internal
+/// reflection), and only a Lambertian base splits. Over a Lambertian base the light comes
+/// back again and again and the single bounce is a smaller part of it: away from grazing the
+/// channel that is not absorbed loses 1.2-1.3x. At grazing the refraction's weight through the
+/// rough top varies most, and the base's connections do not depend on the direction light
+/// arrives along (`connect_firsts` is the same for every refraction, so the extra ones cost a
+/// sample and a transmittance each): measured against one refraction (1 / (relative variance
+/// × instructions per path), R/G/B) coated diffuse over an absorbing gap 1.09/1.70/1.83 and
+/// pbrt's coated diffuse (a clear gap) 1.18, for 25% more instructions per path. A Lambertian
+/// base over a scattering gap (the thin slab of `THIN_EXIT_SAMPLES`) is left out: a
+/// refraction that collides there would carry the split's share to a later base vertex.
 fn split_entry(stack: &Stack, exit: Exit, n1: usize, wi: Vec3, wo: Vec3) -> Option<(usize, usize)> {
-    let cos = wi.z.abs().min(wo.z.abs());
-    if n1 < 2 || 1.0 - cos * cos > SPLIT_MAX_SIN * SPLIT_MAX_SIN {
+    if n1 < 2 {
         return None;
     }
+    let cos = wi.z.abs().min(wo.z.abs());
+    let grazing = 1.0 - cos * cos > SPLIT_MAX_SIN * SPLIT_MAX_SIN;
     let (base, gap) = base_under_exit(stack, exit)?;
     let it = &stack.interfaces[base];
-    let lambertian = matches!(it.kind, crate::interface::Kind::Diffuse { .. });
-    (!it.smooth && !lambertian).then_some((base, gap))
+    let splits = if it.plain_lambertian().is_some() {
+        grazing && !stack.slabs_of(gap).iter().any(|s| s.scatters)
+    } else {
+        !grazing && !matches!(it.kind, crate::interface::Kind::Diffuse { .. })
+    };
+    (!it.smooth && splits).then_some((base, gap))
 }
 
 /// The interface on the far side of the gap under the exit interface, and that gap.
@@ -1789,6 +1802,9 @@ fn walk<const FULL: bool>(
                     // base; the walk goes on from this call's sample below.
                     let base = &stack.interfaces[jb];
                     let sampler = WalkSampler::at(stack, jb, exit.top);
+                    // A Lambertian base's connections are the same for every refraction.
+                    let lambertian = base.plain_lambertian().is_some();
+                    let mut same: Option<Rgb> = None;
                     for _ in 1..chain.n1 {
                         let crosses =
                             |e: &crate::interface::Scatter| (e.dir.z > 0.0) != (a.z > 0.0);
@@ -1796,9 +1812,18 @@ fn walk<const FULL: bool>(
                             continue;
                         };
                         let b = -e.dir;
-                        let own = |u: Vec3| sampler.pdf(base, b, u);
-                        let n = chain.n1 as f32;
-                        let v = connect_firsts(stack, base, &mut chain, exit, b, own, n);
+                        let v = match same {
+                            Some(v) => v,
+                            None => {
+                                let own = |u: Vec3| sampler.pdf(base, b, u);
+                                let n = chain.n1 as f32;
+                                let v = connect_firsts(stack, base, &mut chain, exit, b, own, n);
+                                if lambertian {
+                                    same = Some(v);
+                                }
+                                v
+                            }
+                        };
                         f += beta * e.weight * stack.gap_transmittance(gb, e.dir) * v;
                     }
                     shared = chain.n1 as f32;

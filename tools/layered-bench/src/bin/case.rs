@@ -42,22 +42,35 @@ fn load(path: &str) -> LayeredMaterial {
     material_from_json(&text).unwrap_or_else(|e| fail(&format!("{path}: {e}")))
 }
 
-/// Sums over the paths of one estimator, all rounds together.
+/// Sums over the paths of one estimator, all rounds together, of each value less the first
+/// (`shift`): a peak's value can be 1e6 times its spread, whose variance the plain sums of x
+/// and x^2 would lose to cancellation.
 #[derive(Default, Clone)]
 struct Sums {
     n: f64,
     secs: f64,
+    shift: Option<[f64; 3]>,
     s1: [f64; 3],
     s2: [f64; 3],
 }
 
 impl Sums {
+    fn push(&mut self, f: [f32; 3]) {
+        let x = f.map(f64::from);
+        let k = *self.shift.get_or_insert(x);
+        for c in 0..3 {
+            let d = x[c] - k[c];
+            self.s1[c] += d;
+            self.s2[c] += d * d;
+        }
+    }
     /// Channel `c`'s mean and (unbiased) variance of one path.
     fn mean_var(&self, c: usize) -> (f64, f64) {
-        let mean = self.s1[c] / self.n;
+        let d = self.s1[c] / self.n;
+        let k = self.shift.map_or(0.0, |k| k[c]);
         (
-            mean,
-            (self.s2[c] / self.n - mean * mean) * self.n / (self.n - 1.0),
+            k + d,
+            (self.s2[c] / self.n - d * d) * self.n / (self.n - 1.0),
         )
     }
     /// Per channel, 1 / (variance × CPU seconds per path).
@@ -146,12 +159,7 @@ fn main() {
                     fail(&format!("{}: layered_eval returned {st:?}", ests[e].0));
                 }
                 s = s.wrapping_add(1);
-                let acc = &mut sums[e];
-                for (c, &x) in f.iter().enumerate() {
-                    let x = f64::from(x);
-                    acc.s1[c] += x;
-                    acc.s2[c] += x * x;
-                }
+                sums[e].push(f);
             }
             sums[e].secs += cpu_now() - t0;
             sums[e].n += paths as f64;

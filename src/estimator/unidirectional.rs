@@ -34,8 +34,9 @@
 //! weight `1 / n` (a multi-sample MIS: the competing strategies count `n` times the chain's
 //! density); see `exit_samples`. Over a thin scattering gap on a Lambertian base it draws
 //! `THIN_EXIT_SAMPLES`, to which the interface vertices connect (the medium vertices to the
-//! first). Under the three-way MIS (below) the base's first vertex connects to
-//! `EXIT_SAMPLES_THREE_WAY` of them, later ones to one.
+//! first). Over a glossy base only the first base vertex connects to all of them, later ones
+//! to one (`all_exit_samples`); under the three-way MIS (below) the first connects to
+//! `EXIT_SAMPLES_THREE_WAY` of them.
 //!
 //! **Beyond the paper** (for glossy bases under a rough top, where the paper's method loses to
 //! the bidirectional one): the chain link under the top is reflected backwards by the base
@@ -359,6 +360,24 @@ fn exit_samples(stack: &Stack, exit: Exit, tw: bool) -> usize {
     } else {
         EXIT_SAMPLES
     }
+}
+
+/// Whether an interface vertex of the base under the exit gap connects to all `n1` samples of
+/// link 1 (`connect_firsts`) rather than to the first: a Lambertian base at every vertex (its
+/// connections are cheap, and its light comes back from every bounce alike), a glossy one at
+/// the first base vertex only (`vertex` 2: the entry is vertex 1), where the single bounce is
+/// the leading term and the spread of link 1 much of its variance; light that has bounced
+/// more arrives spread over the lobe already, and each connection costs a microfacet
+/// evaluation and a density (over a clear gap near grazing, eight vertices a path). The walk's
+/// exit through the exit interface counts the chain's samples the vertex before it used.
+/// Measured on the bench against every vertex (1 / (relative variance × instructions per
+/// path), R/G/B): lacquered metal over a clear gap 1.03-1.06/1.03-1.11/1.03-1.13 at the
+/// normal, oblique and grazing pairs, over an absorbing gap 1.01-1.03/1.01-1.12/1.01-1.13,
+/// pbrt's coated conductor 1.01-1.06/1.02-1.08/1.03-1.09 (off the peak the three-way
+/// strategies keep theirs: the same); the coated diffuse stacks lost 2-5% with it.
+#[inline]
+fn all_exit_samples(base: &Interface, vertex: u32) -> bool {
+    vertex <= 2 || matches!(base.kind, crate::interface::Kind::Diffuse { .. })
 }
 
 /// Scattering depth (`Gap::scattering_depth`) of the gap under the exit interface below which,
@@ -1571,6 +1590,8 @@ fn walk<const FULL: bool>(
         cam_prev = Some((pos.z, f32::INFINITY));
     }
     let mut medium_vertices = 0u32;
+    // The samples of link 1 the last base vertex connected to (`all_exit_samples`).
+    let mut last_links = n1 as f32;
     let weighted_medium_vertices = weighted_medium_vertices(stack);
     let split = if FULL {
         split_entry(stack, exit, chain.n1, wi, wo).filter(|_| !tw)
@@ -1712,10 +1733,15 @@ fn walk<const FULL: bool>(
                     && exit.k(eg) == 1
                     && chain.n1 > 1
                     && (from_exit_side || entering)
+                    && all_exit_samples(it, vertex)
                 {
                     f += beta * connect_firsts(stack, it, &mut chain, exit, a, own, shares);
                     shared_exit = shares;
+                    last_links = chain.n1 as f32;
                 } else if !it.smooth && made != Rgb::ONE {
+                    if from_exit_side && exit.k(eg) == 1 {
+                        last_links = 1.0;
+                    }
                     if let Some(l) = chain.get(stack, exit, exit.k(eg)) {
                         let w = if from_exit_side {
                             // A chain link refracted by a smooth interface has no competitor.
@@ -1741,9 +1767,10 @@ fn walk<const FULL: bool>(
                                 }
                                 Prev::ExitReflection(p, _) | Prev::Entered(p) => {
                                     let depth = scattering_depth(stack, pos.gap, None);
-                                    // Through the exit interface the chain has n1 samples.
+                                    // Through the exit interface the chain has the samples
+                                    // the vertex before connected to.
                                     let n = if exit.k(eg) == 0 {
-                                        chain.n1 as f32 * competing
+                                        last_links * competing
                                     } else {
                                         1.0
                                     };

@@ -330,7 +330,8 @@ fn agrees_over_gaps_without_scattering() {
 /// Light entering through the exit interface over a gap without scattering onto a glossy
 /// base: the entry's refraction is drawn as often as the exit link (`split_entry`), its
 /// base connections and the walk's exit sharing the MIS weights; from above over a metal
-/// (clear and absorbing gaps) and from below a rough dielectric pair (the exit below); and
+/// (clear and absorbing gaps, a rough coat over a rough metal) and from below a rough
+/// dielectric pair (the exit below); and
 /// near grazing onto a Lambertian base, whose connections the refractions share, entering
 /// along either direction (off the top's reflection lobe, so the light from below is nearly
 /// all of f).
@@ -368,6 +369,21 @@ fn agrees_on_split_entries() {
         u,
         dir(30.0, 0.0),
         dir(25.0, 180.0),
+        4.5,
+    );
+    // A rough coat over a rough metal: light bounces between them many times, and the later
+    // base vertices connect to one exit sample (`all_exit_samples`), which the walk's exit
+    // after them counts (counting three was 1.4% low here).
+    let rough = material(&[
+        LayeredLayer::dielectric(1.5, 0.5),
+        LayeredLayer::conductor([0.2, 0.924, 1.102], [3.912, 2.452, 2.142], 0.3),
+    ]);
+    agree(
+        "rough lacquer, oblique",
+        &rough,
+        u,
+        dir(60.0, 0.0),
+        dir(40.0, 180.0),
         4.5,
     );
     let pair = material(&[

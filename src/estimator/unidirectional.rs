@@ -2081,6 +2081,39 @@ mod tests {
         let near = (dir(30.0, 0.0), dir(31.0, 180.0));
         assert!(full(&glossy, near.0, near.1), "split entry");
         assert!(three_way_pays(&glossy, wi, wo), "three-way, off the peak");
+        // The split entry's choices (`split_entry`): a glossy base away from grazing, a
+        // Lambertian one near grazing over a gap that does not scatter.
+        let split = |s: &Stack, (wi, wo): (Vec3, Vec3)| {
+            let exit = Exit::of(s, wo);
+            split_entry(s, exit, exit_samples(s, exit, false), wi, wo).is_some()
+        };
+        let grazing = (dir(85.0, 0.0), dir(80.0, 180.0));
+        let lambertian = |gap: &str| {
+            stack(&format!(
+                r#"{{"layers": [{}, {gap}{{"interface": "diffuse", "albedo": 0.8}}]}}"#,
+                coat(0.2)
+            ))
+        };
+        let absorbing =
+            r#"{"medium": {"thickness": 0.5, "sigma_t": 1.0, "albedo": 0.0, "g": 0.0}}, "#;
+        let thin = r#"{"medium": {"thickness": 0.05, "sigma_t": 1.0, "albedo": 0.6, "g": 0.0}}, "#;
+        assert!(
+            split(&glossy, near) && !split(&glossy, grazing),
+            "glossy base"
+        );
+        for gap in ["", absorbing] {
+            let s = lambertian(gap);
+            assert!(
+                split(&s, grazing) && !split(&s, near),
+                "Lambertian base, gap {gap:?}"
+            );
+        }
+        assert!(!split(&lambertian(thin), grazing), "thin scattering slab");
+        // A Lambertian base connects to every exit sample at every vertex, a glossy one at
+        // the first base vertex only.
+        let base = |s: &Stack| s.interfaces[1];
+        assert!(all_exit_samples(&base(&lambertian("")), 7));
+        assert!(all_exit_samples(&base(&glossy), 2) && !all_exit_samples(&base(&glossy), 3));
     }
 
     /// The channels that take the first collision's expectation at the entry, on the bench's

@@ -890,6 +890,18 @@ fn potential_floor(v: Rgb, beta: Rgb, f: Rgb) -> f32 {
 /// Roughness below which the interface under the top counts as narrow (see `eval_path`).
 const NARROW_ALPHA: f32 = 0.25;
 
+/// Near the base's peak (not `off_peak`), the medium vertices of a path at which the
+/// three-way strategies connect along the reflected link (the first ones; later vertices keep
+/// the two-way weights, a function of the path, so the weights stay a partition of unity).
+/// Light that has scattered a few times arrives spread over the directions, and the link, one
+/// direction near the peak, brings back little for the time. Measured on the bench (1 /
+/// (relative variance × instructions per path) against every vertex, R/G/B): the dense
+/// forward medium over an α 0.01 metal 1.06-1.10/1.06-1.09/1.04-1.06 at the normal, grazing
+/// and near-specular pairs (10% fewer instructions), weak near-specular 1.01-1.02; off the
+/// peak light reaches the lobe only after scattering, and the cap lost there (weak
+/// near-specular off-specular 0.07x in R, the paper's Fig. 2 stack 0.78-1.0x).
+const THREE_WAY_MEDIUM_VERTICES: u32 = 4;
+
 /// Whether the three-way MIS applies to light that is sent down into gap 1 (under the top),
 /// reflects once on the interface below and leaves straight up through the top: light
 /// enters and leaves through the top, the top is exposed, both interfaces are rough and not
@@ -1544,6 +1556,11 @@ fn walk<const FULL: bool>(
         let g = stack.interfaces[1].ggx;
         (g.ax * g.ay).sqrt() < NARROW_ALPHA
     };
+    let tw_medium_vertices = if tw_medium && !off_peak(stack, wi, wo) {
+        THREE_WAY_MEDIUM_VERTICES
+    } else {
+        u32::MAX
+    };
     // Whether the crossing factor of gap 1 (`crossing`) is the gap's own transmittance: every
     // slab there scatters and is grey, so the three-way weights of a medium vertex reuse the
     // transmittance of its connection instead of a second exponential.
@@ -1656,8 +1673,9 @@ fn walk<const FULL: bool>(
                     }
                 }
                 // The three-way weights are a function of the path, so they apply whether or
-                // not this call's reflected link exists.
-                let in_gap1 = tw_medium && pos.gap == 1;
+                // not this call's reflected link exists; near the peak at the first medium
+                // vertices only (`THREE_WAY_MEDIUM_VERTICES`).
+                let in_gap1 = tw_medium && pos.gap == 1 && medium_vertices <= tw_medium_vertices;
                 let depth = if in_gap1 {
                     scattering_depth(stack, 1, Some((pos.slab as usize, pos.z)))
                 } else {

@@ -1041,3 +1041,27 @@ fn agrees_on_peaked_phase_functions() {
         4.5,
     );
 }
+
+/// Near the base's peak over a scattering gap the three-way strategies connect along the
+/// reflected link at the first medium vertices only (`THREE_WAY_MEDIUM_VERTICES`); later
+/// vertices keep the two-way weights. The bench's dense forward medium over a near-specular
+/// metal at normal incidence, run to 0.03%: sensitive to a 0.2% bias (dropping the later
+/// vertices' connections while the weights still count them is 0.14% low in B, 3.3-4.4
+/// combined standard errors: below what this test can see).
+#[test]
+fn agrees_on_three_way_near_the_peak() {
+    let u = LayeredEstimator::Unidirectional;
+    let dense = material(&[
+        LayeredLayer::dielectric(1.5, 0.05),
+        LayeredLayer::medium(1.0, [3.0; 3], [0.5, 0.8, 0.95], 0.9),
+        LayeredLayer::conductor([1.66, 0.88, 0.52], [9.22, 6.27, 4.84], 0.01),
+    ]);
+    agree_to(
+        "dense forward medium, normal",
+        &dense,
+        u,
+        (dir(0.0, 0.0), dir(0.0, 0.0)),
+        4.5,
+        (0.0003, 0.002),
+    );
+}

@@ -896,8 +896,8 @@ const NARROW_ALPHA: f32 = 0.25;
 /// Light that has scattered a few times arrives spread over the directions, and the link, one
 /// direction near the peak, brings back little for the time. Measured on the bench (1 /
 /// (relative variance × instructions per path) against every vertex, R/G/B): the dense
-/// forward medium over an α 0.01 metal 1.06-1.10/1.06-1.09/1.04-1.06 at the normal, grazing
-/// and near-specular pairs (10% fewer instructions), weak near-specular 1.01-1.02; off the
+/// forward medium over an α 0.01 metal 1.10/1.08-1.09/1.06 at the normal, grazing and
+/// near-specular pairs (10% fewer instructions), weak near-specular 1.01-1.02; off the
 /// peak light reaches the lobe only after scattering, and the cap lost there (weak
 /// near-specular off-specular 0.07x in R, the paper's Fig. 2 stack 0.78-1.0x).
 const THREE_WAY_MEDIUM_VERTICES: u32 = 4;

@@ -81,6 +81,36 @@ pub struct ChainStep {
     pub pdf: f32,
 }
 
+/// The Lambertian BSDF (light arriving from `a`, leaving along `b`, both in its frame).
+#[inline]
+fn lambertian_f(albedo: Rgb, a: Vec3, b: Vec3) -> Rgb {
+    if a.z <= 0.0 || b.z <= 0.0 {
+        Rgb::ZERO
+    } else {
+        albedo / PI
+    }
+}
+
+/// The Lambertian sampler's density (cosine-weighted) of `b` given `a`.
+#[inline]
+fn lambertian_pdf(a: Vec3, b: Vec3) -> f32 {
+    if a.z <= 0.0 || b.z <= 0.0 {
+        0.0
+    } else {
+        b.z / PI
+    }
+}
+
+/// The Lambertian sampler: a cosine-weighted direction, its weight (the albedo) and density.
+#[inline]
+fn lambertian_sample(albedo: Rgb, a: Vec3, u: [f32; 3]) -> Option<(Vec3, Rgb, f32)> {
+    if a.z <= 0.0 {
+        return None;
+    }
+    let b = cosine_hemisphere([u[0], u[1]]);
+    Some((b, albedo, b.z / PI))
+}
+
 #[inline]
 fn same_side(w: Vec3, l: Vec3) -> bool {
     w.z * l.z > 0.0
@@ -91,10 +121,11 @@ impl Interface {
         !matches!(self.kind, Kind::Dielectric)
     }
 
-    /// The albedo of a Lambertian interface without a normal map, whose BSDF, density and
-    /// sampler are closed forms in the stack frame: `eval`, `pdf` and `sample` take them
-    /// without the frame and microfacet dispatch (the same values; a walk over a Lambertian
-    /// base evaluates it at every vertex, and the default estimator once per exit sample).
+    /// The albedo of a Lambertian interface without a normal map: its micro-frame is the
+    /// stack frame and it has no multiple scattering, so `eval`, `pdf` and `sample` go
+    /// straight to the Lambertian closed forms (`lambertian_f` and its kin), without the frame
+    /// and microfacet dispatch (a walk over a Lambertian base evaluates it at every vertex,
+    /// and the default estimator once per exit sample).
     #[inline]
     pub fn plain_lambertian(&self) -> Option<Rgb> {
         match self.kind {
@@ -180,11 +211,7 @@ impl Interface {
     /// scattering this is an unbiased estimate (each call draws a fresh walk).
     pub fn eval(&self, a: Vec3, b: Vec3) -> Rgb {
         if let Some(albedo) = self.plain_lambertian() {
-            return if a.z <= 0.0 || b.z <= 0.0 {
-                Rgb::ZERO
-            } else {
-                albedo / PI * b.z.abs()
-            };
+            return lambertian_f(albedo, a, b) * b.z.abs();
         }
         if self.smooth {
             return Rgb::ZERO;
@@ -245,12 +272,7 @@ impl Interface {
                 let g = self.ggx.d(h) * self.ggx.g2(a, b) / (4.0 * a.z * b.z);
                 self.fresnel_c(a.dot(h), eta, k) * g
             }
-            Kind::Diffuse { albedo } => {
-                if a.z <= 0.0 || b.z <= 0.0 {
-                    return Rgb::ZERO;
-                }
-                albedo / PI
-            }
+            Kind::Diffuse { albedo } => lambertian_f(albedo, a, b),
         };
         f * b.z.abs()
     }
@@ -296,11 +318,7 @@ impl Interface {
     /// Density of `sample(a, .)` producing `b` (solid angle; non-delta part).
     pub fn pdf(&self, a: Vec3, b: Vec3) -> f32 {
         if self.plain_lambertian().is_some() {
-            return if a.z <= 0.0 || b.z <= 0.0 {
-                0.0
-            } else {
-                b.z / PI
-            };
+            return lambertian_pdf(a, b);
         }
         if self.smooth {
             return 0.0;
@@ -404,13 +422,7 @@ impl Interface {
                 let h = (a + b).normalize();
                 self.ggx.d_visible(a, h) / (4.0 * a.dot(h))
             }
-            Kind::Diffuse { .. } => {
-                if a.z <= 0.0 || b.z <= 0.0 {
-                    0.0
-                } else {
-                    b.z / PI
-                }
-            }
+            Kind::Diffuse { .. } => lambertian_pdf(a, b),
         }
     }
 
@@ -494,16 +506,8 @@ impl Interface {
     /// keep their own walks).
     fn sample_with(&self, a: Vec3, u: [f32; 3], exact: bool, below: f32) -> Option<Scatter> {
         if let Some(albedo) = self.plain_lambertian() {
-            if a.z <= 0.0 {
-                return None;
-            }
-            let b = cosine_hemisphere([u[0], u[1]]);
-            let pdf = b.z / PI;
-            return (b.z > 0.0 && pdf > 0.0).then_some(Scatter {
-                dir: b,
-                weight: albedo,
-                pdf,
-            });
+            let (dir, weight, pdf) = lambertian_sample(albedo, a, u)?;
+            return (dir.z > 0.0 && pdf > 0.0).then_some(Scatter { dir, weight, pdf });
         }
         if let Some(t) = self.tilt() {
             // Exact: the single-scattering paths (closed-form density), weighted by the walk's
@@ -624,13 +628,7 @@ impl Interface {
                 let w = self.fresnel_c(ah, eta, k) * (self.ggx.g2(la, lb) / self.ggx.g1(la));
                 (lb, w, self.ggx.d_visible(la, h) / (4.0 * ah))
             }
-            Kind::Diffuse { albedo } => {
-                if la.z <= 0.0 {
-                    return None;
-                }
-                let lb = cosine_hemisphere([u[0], u[1]]);
-                (lb, albedo, lb.z / PI)
-            }
+            Kind::Diffuse { albedo } => lambertian_sample(albedo, la, u)?,
         })
     }
 

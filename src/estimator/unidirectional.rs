@@ -2001,14 +2001,14 @@ pub fn sample_path(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::stack::{resolve_into, Reduce};
+    use crate::LayeredShadingPoint;
 
     /// `full_strategies` as `light_path` asks it, off the three-way strategies.
     fn full(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
         let exit = Exit::of(stack, wo);
         full_strategies(stack, exit, exit_samples(stack, exit, false), wi, wo)
     }
-    use crate::stack::{resolve_into, Reduce};
-    use crate::LayeredShadingPoint;
 
     fn stack(json: &str) -> Stack {
         let m = crate::json::material_from_json(json.as_bytes(), None).unwrap();

@@ -1042,6 +1042,40 @@ fn agrees_on_peaked_phase_functions() {
     );
 }
 
+/// Near a grazing exit the walk's own exit after a medium vertex of the camera's gap is a
+/// third strategy beside the vertex's chain connection and the camera's (`exit_mis`): both
+/// directions within 72° of grazing, over a Lambertian base and over a near-specular metal.
+#[test]
+fn agrees_on_the_walks_exit_at_grazing() {
+    let u = LayeredEstimator::Unidirectional;
+    let forward = material(&[
+        LayeredLayer::dielectric(1.5, 0.2),
+        LayeredLayer::medium(0.5, [1.0; 3], [0.8, 0.6, 0.95], 0.8),
+        LayeredLayer::diffuse([0.8, 0.5, 0.3]),
+    ]);
+    agree(
+        "forward medium, grazing exit",
+        &forward,
+        u,
+        dir(85.0, 0.0),
+        dir(80.0, 150.0),
+        4.5,
+    );
+    let dense = material(&[
+        LayeredLayer::dielectric(1.5, 0.05),
+        LayeredLayer::medium(1.0, [3.0; 3], [0.5, 0.8, 0.95], 0.9),
+        LayeredLayer::conductor([1.66, 0.88, 0.52], [9.22, 6.27, 4.84], 0.01),
+    ]);
+    agree(
+        "dense forward medium, grazing exit",
+        &dense,
+        u,
+        dir(82.0, 0.0),
+        dir(78.0, 170.0),
+        4.5,
+    );
+}
+
 /// Near the base's peak over a scattering gap the three-way strategies connect along the
 /// reflected link at the first medium vertices only (`THREE_WAY_MEDIUM_VERTICES`); later
 /// vertices keep the two-way weights. The bench's dense forward medium over a near-specular

@@ -799,6 +799,15 @@ enum Prev {
     /// with the density of its direction: like a reflection on the exit side, the next
     /// interface's transmission connection competes with the chain connection made there.
     Entered(f32),
+    /// A medium vertex of the gap under the exit interface that sent light towards it
+    /// (`exit_mis`): the direction it arrived along, its depth and slab, and the density of
+    /// arriving there in the camera's gap (`Camera::arrival`; infinite elsewhere).
+    FromMedium {
+        incoming: Vec3,
+        z: f32,
+        slab: u32,
+        arrive: f32,
+    },
     Other,
 }
 
@@ -1221,8 +1230,14 @@ fn connect_firsts_weighted(
 /// 0.8x in its absorbed channel at normal) and an exposed SGGX medium (velvet 2.5-4x in its
 /// low-albedo channels, 0.85x at grazing); an isotropic or g <= 0.5 medium and SGGX under a
 /// rough coat (brushed lacquer) lose 10-35% to its cost.
+///
+/// Near a grazing exit (`exit_mis`) the walk's own exit after a medium vertex of the camera's
+/// gap is a third strategy for the same paths (`Prev::FromMedium`).
 #[derive(Clone, Copy)]
 struct Camera {
+    /// The exit strategy's density over the chain's for the camera's own paths
+    /// (`exit_mis`; 0 where it does not compete).
+    exit_r: f32,
     gap: usize,
     z: f32,
     d: Vec3,
@@ -1272,6 +1287,7 @@ impl Camera {
         // The walk's weights depend on the path only, so they apply whether or not this
         // call's camera vertex exists (`v = 0` when its flight leaves the slab).
         let mut cam = Camera {
+            exit_r: 0.0,
             gap,
             z: 0.0,
             d: Vec3::Z,
@@ -1298,6 +1314,9 @@ impl Camera {
         let sigma_d = slab.sigma_t_along(d).x;
         let p_c = q * pd;
         let v = l.a * slab.albedo * (sigma_d / d.z.abs() * slab.phase(-d, u) * tr / p_c);
+        if k == 1 && exit_mis(stack, exit, chain.links[0].u) && l.pdf.is_finite() && l.pdf > 0.0 {
+            cam.exit_r = pd * tr / l.pdf;
+        }
         cam.z = z;
         cam.d = d;
         cam.v = v;
@@ -1315,7 +1334,13 @@ impl Camera {
             return Rgb::ZERO;
         }
         let (t, collide) = grey_flight(self.sigma_d, dz, self.d.z.abs());
-        fx * self.v * (t * power(self.p_c, px * collide))
+        let arrive = px * collide;
+        let others = if self.exit_r > 0.0 {
+            arrive * (1.0 + self.exit_r * self.exit_r).sqrt()
+        } else {
+            arrive
+        };
+        fx * self.v * (t * power(self.p_c, others))
     }
 
     /// The weight of the walk's own collision at depth `z` of the camera's gap, arrived at along
@@ -1344,7 +1369,69 @@ impl Camera {
         };
         power(px * collide, q * phase)
     }
+
+    /// The density of the walk's collision at depth `z` arrived at along `dir` from depth `zx`
+    /// sampled with density `px`.
+    #[inline]
+    fn arrival(slab: &crate::medium::Slab, z: f32, dir: Vec3, zx: f32, px: f32) -> f32 {
+        let (_, collide) = grey_flight(slab.sigma_t_along(dir).x, z - zx, dir.z.abs());
+        px * collide
+    }
 }
+
+/// The camera strategy's density over the chain connection's for a walk vertex arrived at
+/// along `dir` with density `arrive` (`Camera::arrival`), connected along `u` with phase
+/// `phase` and grey transmittance `t` to the exit boundary (see `Camera::walk_weight`).
+#[inline]
+fn camera_ratio(
+    slab: &crate::medium::Slab,
+    dir: Vec3,
+    phase: f32,
+    t: f32,
+    u: Vec3,
+    arrive: f32,
+) -> f32 {
+    let q = slab.sigma_t_along(u).x * t / u.z.abs();
+    let phase = match slab.phase {
+        crate::medium::Phase::Hg(_) => phase,
+        crate::medium::Phase::Sggx(_) => slab.phase(u, -dir),
+    };
+    if !(arrive > 0.0) {
+        f32::INFINITY
+    } else if arrive.is_finite() {
+        q * phase / arrive
+    } else {
+        0.0
+    }
+}
+
+/// Whether the walk's own exit after a medium vertex competes with that vertex's chain
+/// connection: the vertex's phase function samples the direction, the flight crosses the rest
+/// of the gap without a collision and the exit interface connects it to `wo` (what the random
+/// walk's MIS does at every medium vertex). Where the chain connection alone carried these
+/// paths, its variance came from the peaked phase function evaluated towards a link spread
+/// by the rough exit interface at grazing; the phase function's own sampling finds them
+/// there. Only in the camera's gap (a grey slab with a peaked phase function under a rough,
+/// deterministic exit interface), where the camera's strategy is the third of the weights
+/// (`camera_ratio`, `Camera::exit_r`), and only for an exit within `EXIT_MIS_MAX_COS` of
+/// grazing. Measured on the bench's grazing pair (1 / (relative variance × instructions per
+/// path) against the chain alone, R/G/B): the coated diffuse over a g 0.7 medium
+/// 1.13/1.20/1.21×, the dense forward medium over near-specular metal 0.98/1.01/1.06×; at
+/// the other pairs (exit at 0-45°) both lost 2-7%, and an isotropic medium (weak
+/// near-specular) gained nothing for 3% more instructions.
+fn exit_mis(stack: &Stack, exit: Exit, wo: Vec3) -> bool {
+    if stack.n() < 2 || wo.z.abs() > EXIT_MIS_MAX_COS {
+        return false;
+    }
+    let it = &stack.interfaces[exit.interface_of(1)];
+    !it.smooth
+        && !it.stochastic()
+        && !stack.gaps[exit.gap(1)].anisotropic
+        && Camera::gap(stack, exit).is_some_and(|(k, _)| k == 1)
+}
+
+/// Cosine of the exit direction above which `exit_mis` does not apply (72°).
+const EXIT_MIS_MAX_COS: f32 = 0.31;
 
 /// A free flight over the depth `dz` (either sign) along a direction with `|cos| = c` in a grey
 /// slab of extinction `sigma`: its transmittance and its collision density per unit depth there.
@@ -1588,6 +1675,14 @@ fn walk<const FULL: bool>(
     };
     // The last vertex that sent light into the camera's gap: its depth and its density.
     let mut cam_prev: Option<(f32, f32)> = None;
+    // The camera's gap, whether or not this call's camera vertex exists (the weights of the
+    // walk's exit after a medium vertex count the camera's strategy either way).
+    let cam_gap = if FULL {
+        Camera::gap(stack, exit).map(|(_, g)| g)
+    } else {
+        None
+    };
+    let exit_mis_on = FULL && exit_mis(stack, exit, wo);
     if let Some(r) = refl {
         // The entry's refraction connected to the reflected link.
         let top = &stack.interfaces[0];
@@ -1603,7 +1698,7 @@ fn walk<const FULL: bool>(
     let mut dir = -wi;
     let mut pos = entry(stack, wi);
     let mut prev = Prev::Entry;
-    if cam.is_some_and(|c| c.gap == pos.gap) {
+    if cam_gap == Some(pos.gap) {
         cam_prev = Some((pos.z, f32::INFINITY));
     }
     let mut medium_vertices = 0u32;
@@ -1655,16 +1750,31 @@ fn walk<const FULL: bool>(
                 let in_cam = cam.filter(|c| c.gap == pos.gap);
                 // Every evaluation at this vertex arrives along `dir`.
                 let from = slab.phase_from(-dir);
+                let in_cam_gap = cam_gap == Some(pos.gap);
+                let mis_here = exit_mis_on && exit.k(pos.gap) == 1;
+                // The density of arriving here, for the camera's share of the exit's weight.
+                let arrive = match (mis_here && in_cam_gap, cam_prev) {
+                    (true, Some((zx, px))) => Camera::arrival(slab, pos.z, dir, zx, px),
+                    _ => f32::INFINITY,
+                };
+                let mut used_first = false;
                 if let Some(v) = first.take().filter(|_| pos.slab == 0) {
                     f += beta_flight * v;
+                    used_first = true;
                 } else if let Some(l) = chain.get(stack, exit, exit.k(pos.gap)) {
                     let t = stack.transmittance_from(&at, l.u);
                     let ph = from.eval(l.u);
-                    let w = match (in_cam, cam_prev) {
-                        (Some(c), Some((zx, px))) => {
-                            c.walk_weight(slab, pos.z, dir, zx, px, ph, t.x)
+                    let w = if mis_here && l.pdf.is_finite() && l.pdf > 0.0 {
+                        let e = ph * (t.element_sum() / 3.0) / l.pdf;
+                        let c = camera_ratio(slab, dir, ph, t.x, l.u, arrive);
+                        1.0 / (1.0 + e * e + c * c)
+                    } else {
+                        match (in_cam, cam_prev) {
+                            (Some(c), Some((zx, px))) => {
+                                c.walk_weight(slab, pos.z, dir, zx, px, ph, t.x)
+                            }
+                            _ => 1.0,
                         }
-                        _ => 1.0,
                     };
                     f += beta * ph * t * l.a * w;
                     if let Some((m, mirror)) = l.mirror {
@@ -1696,16 +1806,23 @@ fn walk<const FULL: bool>(
                 let new_dir = slab.sample_phase(dir, rng.next2());
                 let down_in_gap1 = in_gap1 && new_dir.z < 0.0;
                 // The density of the sampled direction, for the weights that need it.
-                let p_new = if in_cam.is_some() || down_in_gap1 {
+                let p_new = if in_cam_gap || down_in_gap1 {
                     from.eval(new_dir)
                 } else {
                     0.0
                 };
-                if in_cam.is_some() {
+                if in_cam_gap {
                     cam_prev = Some((pos.z, p_new));
                 }
                 prev = if down_in_gap1 {
                     Prev::DownFrom(p_new * crossing(depth, new_dir), 0.0)
+                } else if mis_here && !used_first && exit.towards(new_dir) {
+                    Prev::FromMedium {
+                        incoming: dir,
+                        z: pos.z,
+                        slab: pos.slab as u32,
+                        arrive,
+                    }
                 } else {
                     Prev::Other
                 };
@@ -1794,7 +1911,27 @@ fn walk<const FULL: bool>(
                                     };
                                     power(p * crossing(depth, a), n * it.pdf_transmission(l.u, a))
                                 }
-                                Prev::DownFrom(..) | Prev::Other => 0.0,
+                                Prev::FromMedium {
+                                    incoming,
+                                    z,
+                                    slab,
+                                    arrive,
+                                } if exit.k(eg) == 0 => {
+                                    let g = exit.gap(1);
+                                    let sl = &stack.slabs_of(g)[slab as usize];
+                                    let p = sl.phase_from(-incoming).eval(dir);
+                                    let t =
+                                        stack.transmittance_to_boundary(g, slab as usize, z, dir);
+                                    let pl = it.pdf_transmission(l.u, a);
+                                    if pl > 0.0 && pl.is_finite() {
+                                        let e = p * (t.element_sum() / 3.0) / pl;
+                                        let c = camera_ratio(sl, incoming, p, t.x, dir, arrive);
+                                        e * e / (1.0 + e * e + c * c)
+                                    } else {
+                                        0.0
+                                    }
+                                }
+                                Prev::DownFrom(..) | Prev::FromMedium { .. } | Prev::Other => 0.0,
                             }
                         };
                         if w > 0.0 {
@@ -1923,7 +2060,7 @@ fn walk<const FULL: bool>(
                 dir = s.dir;
                 let gap = if dir.z > 0.0 { j } else { j + 1 };
                 pos = Pos::enter(stack, gap, dir.z < 0.0);
-                cam_prev = cam.filter(|c| c.gap == gap).map(|_| (pos.z, s.pdf));
+                cam_prev = (cam_gap == Some(gap)).then_some((pos.z, s.pdf));
             }
         }
         let floor = match potential {

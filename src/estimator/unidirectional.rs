@@ -609,8 +609,9 @@ fn unconditional_channels(stack: &Stack, slab: &crate::medium::Slab, uncollided:
 /// the free flight with a large value. Measured on the bench against the walk alone
 /// (efficiency per channel): coated metal over scattering media at the normal, oblique,
 /// grazing and near-specular pairs 1.5-200x in the absorbed channels, 1.1-6x in most others
-/// (car paint oblique 0.81x -> 22-37x the random walk in R and G). Off a glossy base's peak
-/// (`off_peak`) the connection is small and 5-15% slower: none there. Over a Lambertian base
+/// (car paint oblique 0.81x -> 22-37x the random walk in R and G). Further than
+/// `UNCOLLIDED_PEAK_WIDTHS` from a glossy base's peak the connection is small and 5-15%
+/// slower: none there. Over a Lambertian base
 /// the light that collides in the gap can bring back about as much as the base would have,
 /// and the walk's either-or then has a negative covariance with the rest of the path that
 /// the entry's connection gives up (all channels: the coffee machine's B 0.75-0.95x, GHZ18's
@@ -660,7 +661,7 @@ fn uncollided_entry(
             }
             share
         }
-        _ if off_peak(stack, wi, wo) => Rgb::ZERO,
+        _ if peak_distance(stack, wi, wo) > UNCOLLIDED_PEAK_WIDTHS => Rgb::ZERO,
         _ => Rgb::ONE,
     };
     (share != Rgb::ZERO).then_some((base, gap, share))
@@ -673,6 +674,13 @@ fn uncollided_entry(
 /// its albedo times what it stops); elsewhere the walk's either-or is nearly antithetic.
 const LAMBERTIAN_MAX_T: f32 = 0.6;
 const LAMBERTIAN_RETURN: f32 = 1.5;
+
+/// Distance from a glossy base's peak (`peak_distance`, in roughness widths) beyond which the
+/// entry does not make the uncollided connection. Measured on the bench (efficiency against
+/// the walk alone, R/G/B): car paint's off-specular pair at 2.1 widths 1.12/1.19/0.98x; at
+/// 3.2 widths and more (GHZ18's conductor, the brushed lacquer, the red mugs, off-specular)
+/// 0.80-0.97x, the connection small and the walk's either-or nearly antithetic there.
+const UNCOLLIDED_PEAK_WIDTHS: f32 = 2.5;
 
 /// Transmittance of the gap (largest channel) below which the entry's uncollided connection
 /// is left to the walk.
@@ -986,6 +994,12 @@ fn base_narrower(stack: &Stack) -> bool {
 /// from the normal, or a refraction is impossible. A function of the stack and the directions
 /// only, so choosing strategies by it keeps the estimator unbiased.
 fn off_peak(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
+    peak_distance(stack, wi, wo) > 2.0
+}
+
+/// The distance of `wi -> wo` from the specular peak of the base under the top, in roughness
+/// widths (see `off_peak`; infinite where a refraction is impossible).
+fn peak_distance(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
     let top = &stack.interfaces[0];
     let eta = top.eta_below / top.eta_above;
     let inside = |w: Vec3| {
@@ -994,12 +1008,12 @@ fn off_peak(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
         (z2 > 0.0).then(|| Vec3::new(t.x, t.y, z2.sqrt()))
     };
     let (Some(a), Some(b)) = (inside(wi), inside(wo)) else {
-        return true;
+        return f32::INFINITY;
     };
     let h = a + b;
     let g = stack.interfaces[1].ggx;
     let (x, y) = (h.x / (h.z * g.ax), h.y / (h.z * g.ay));
-    x * x + y * y > 4.0
+    (x * x + y * y).sqrt()
 }
 
 /// The chain's link under the top reflected backwards by the interface below it: light that

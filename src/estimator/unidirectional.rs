@@ -1289,8 +1289,15 @@ impl Camera {
         (slab.scatters && st.x == st.y && st.x == st.z && peaked).then_some((k, gap))
     }
 
-    fn new(stack: &Stack, chain: &mut Chain, exit: Exit, rng: &mut Sampler) -> Option<Camera> {
-        let (k, gap) = Camera::gap(stack, exit)?;
+    /// The camera vertex in the gap `at` (`Camera::gap`), exit MIS or not (`exit_mis`).
+    fn new(
+        stack: &Stack,
+        chain: &mut Chain,
+        exit: Exit,
+        (at, exit_mis): (Option<(usize, usize)>, bool),
+        rng: &mut Sampler,
+    ) -> Option<Camera> {
+        let (k, gap) = at?;
         let slab = &stack.slabs_of(gap)[0];
         let l = chain.get(stack, exit, k)?;
         let u = l.u;
@@ -1328,7 +1335,7 @@ impl Camera {
         let sigma_d = slab.sigma_t_along(d).x;
         let p_c = q * pd;
         let v = l.a * slab.albedo * (sigma_d / d.z.abs() * slab.phase(-d, u) * tr / p_c);
-        if k == 1 && exit_mis(stack, exit, chain.links[0].u) && l.pdf.is_finite() && l.pdf > 0.0 {
+        if exit_mis && l.pdf.is_finite() && l.pdf > 0.0 {
             cam.exit_r = pd * tr / l.pdf;
         }
         cam.z = z;
@@ -1433,15 +1440,12 @@ fn camera_ratio(
 /// 1.13/1.20/1.21×, the dense forward medium over near-specular metal 0.98/1.01/1.06×; at
 /// the other pairs (exit at 0-45°) both lost 2-7%, and an isotropic medium (weak
 /// near-specular) gained nothing for 3% more instructions.
-fn exit_mis(stack: &Stack, exit: Exit, wo: Vec3) -> bool {
-    if stack.n() < 2 || wo.z.abs() > EXIT_MIS_MAX_COS {
+fn exit_mis(stack: &Stack, exit: Exit, wo: Vec3, cam_at: Option<(usize, usize)>) -> bool {
+    if stack.n() < 2 || wo.z.abs() > EXIT_MIS_MAX_COS || cam_at.is_none_or(|(k, _)| k != 1) {
         return false;
     }
     let it = &stack.interfaces[exit.interface_of(1)];
-    !it.smooth
-        && !it.stochastic()
-        && !stack.gaps[exit.gap(1)].anisotropic
-        && Camera::gap(stack, exit).is_some_and(|(k, _)| k == 1)
+    !it.smooth && !it.stochastic() && !stack.gaps[exit.gap(1)].anisotropic
 }
 
 /// Cosine of the exit direction above which `exit_mis` does not apply (72°).
@@ -1682,21 +1686,14 @@ fn walk<const FULL: bool>(
         None
     };
     let refl2 = refl.and_then(|r| Reflected2::new(stack, &r, depth1, rng));
-    let cam = if FULL {
-        Camera::new(stack, &mut chain, exit, rng)
-    } else {
-        None
-    };
-    // The last vertex that sent light into the camera's gap: its depth and its density.
-    let mut cam_prev: Option<(f32, f32)> = None;
     // The camera's gap, whether or not this call's camera vertex exists (the weights of the
     // walk's exit after a medium vertex count the camera's strategy either way).
-    let cam_gap = if FULL {
-        Camera::gap(stack, exit).map(|(_, g)| g)
-    } else {
-        None
-    };
-    let exit_mis_on = FULL && exit_mis(stack, exit, wo);
+    let cam_at = if FULL { Camera::gap(stack, exit) } else { None };
+    let cam_gap = cam_at.map(|(_, g)| g);
+    let exit_mis_on = exit_mis(stack, exit, wo, cam_at);
+    let cam = Camera::new(stack, &mut chain, exit, (cam_at, exit_mis_on), rng);
+    // The last vertex that sent light into the camera's gap: its depth and its density.
+    let mut cam_prev: Option<(f32, f32)> = None;
     if let Some(r) = refl {
         // The entry's refraction connected to the reflected link.
         let top = &stack.interfaces[0];

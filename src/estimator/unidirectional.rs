@@ -27,7 +27,8 @@
 //! transmission connection at the next interface; the paper's `w_B = 1` there left a narrow
 //! lobe to be found by the chain alone (measured: transmission through two rough dielectrics
 //! 0.01-0.03x -> 1.3-1.6x the random walk). After any other vertex a transmission connection
-//! is not made (`w_B = 0`). Medium vertices use the chain only (the paper's choice).
+//! is not made (`w_B = 0`). Medium vertices use the chain only (the paper's choice), but in
+//! the camera's gap near a grazing exit (`exit_mis`), where the walk's own exit competes.
 //!
 //! **Exit samples**: over a gap that does not scatter, the chain draws `EXIT_SAMPLES`
 //! independent samples of its first link and every vertex of that gap connects to each with

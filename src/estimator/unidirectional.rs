@@ -1259,10 +1259,8 @@ struct Camera {
     /// Value from the collision to the exit over `p_c`, without the light side's factors.
     v: Rgb,
     p_c: f32,
-    /// Extinction along `d` and along the link, the link direction.
+    /// Extinction along `d`.
     sigma_d: f32,
-    sigma_u: f32,
-    u: Vec3,
 }
 
 impl Camera {
@@ -1295,7 +1293,8 @@ impl Camera {
         stack: &Stack,
         chain: &mut Chain,
         exit: Exit,
-        (at, exit_mis): (Option<(usize, usize)>, bool),
+        at: Option<(usize, usize)>,
+        exit_mis: bool,
         rng: &mut Sampler,
     ) -> Option<Camera> {
         let (k, gap) = at?;
@@ -1316,8 +1315,6 @@ impl Camera {
             v: Rgb::ZERO,
             p_c: 0.0,
             sigma_d: 0.0,
-            sigma_u,
-            u,
         };
         // Depth from the exit boundary by free flight along -u.
         let t = -(1.0 - rng.uniform()).ln() / sigma_u;
@@ -1365,33 +1362,6 @@ impl Camera {
         fx * self.v * (t * power(self.p_c, others))
     }
 
-    /// The weight of the walk's own collision at depth `z` of the camera's gap, arrived at along
-    /// `dir` from a vertex at depth `zx` that sampled `dir` with density `px`.
-    #[inline]
-    /// `phase` and `t` are the phase function towards the link and the transmittance along it
-    /// to the exit boundary, which the walk's connection to the chain has computed already
-    /// (the camera's gap is one grey slab, so `t` is the flight's survival along `-u`; a
-    /// Henyey-Greenstein phase is symmetric, an SGGX one is evaluated the other way round).
-    #[allow(clippy::too_many_arguments)]
-    fn walk_weight(
-        &self,
-        slab: &crate::medium::Slab,
-        z: f32,
-        dir: Vec3,
-        zx: f32,
-        px: f32,
-        phase: f32,
-        t: f32,
-    ) -> f32 {
-        let (_, collide) = grey_flight(slab.sigma_t_along(dir).x, z - zx, dir.z.abs());
-        let q = self.sigma_u * t / self.u.z.abs();
-        let phase = match slab.phase {
-            crate::medium::Phase::Hg(_) => phase,
-            crate::medium::Phase::Sggx(_) => slab.phase(self.u, -dir),
-        };
-        power(px * collide, q * phase)
-    }
-
     /// The density of the walk's collision at depth `z` arrived at along `dir` from depth `zx`
     /// sampled with density `px`.
     #[inline]
@@ -1401,9 +1371,13 @@ impl Camera {
     }
 }
 
-/// The camera strategy's density over the chain connection's for a walk vertex arrived at
-/// along `dir` with density `arrive` (`Camera::arrival`), connected along `u` with phase
-/// `phase` and grey transmittance `t` to the exit boundary (see `Camera::walk_weight`).
+/// The camera strategy's density over the chain connection's for a walk vertex of the
+/// camera's gap arrived at along `dir` with density `arrive` (`Camera::arrival`; infinite
+/// where the camera cannot reach the vertex: the ratio is 0), connected along `u` with phase
+/// `phase` and transmittance `t` to the exit boundary (the gap is one grey slab, so `t` is the
+/// camera flight's survival along `-u`; a Henyey-Greenstein phase is symmetric, an SGGX one
+/// is evaluated the other way round). The walk's weight is `1 / (1 + ratio²)` beside the
+/// other strategies' squared ratios, `power`'s heuristic with its edge cases.
 #[inline]
 fn camera_ratio(
     slab: &crate::medium::Slab,
@@ -1413,17 +1387,26 @@ fn camera_ratio(
     u: Vec3,
     arrive: f32,
 ) -> f32 {
+    if !(arrive > 0.0) {
+        return f32::INFINITY;
+    }
+    if arrive == f32::INFINITY {
+        return 0.0;
+    }
     let q = slab.sigma_t_along(u).x * t / u.z.abs();
     let phase = match slab.phase {
         crate::medium::Phase::Hg(_) => phase,
         crate::medium::Phase::Sggx(_) => slab.phase(u, -dir),
     };
-    if !(arrive > 0.0) {
+    let qp = q * phase;
+    if !(qp > 0.0) {
+        return 0.0;
+    }
+    let r = qp / arrive;
+    if r.is_nan() {
         f32::INFINITY
-    } else if arrive.is_finite() {
-        q * phase / arrive
     } else {
-        0.0
+        r
     }
 }
 
@@ -1692,7 +1675,7 @@ fn walk<const FULL: bool>(
     let cam_at = if FULL { Camera::gap(stack, exit) } else { None };
     let cam_gap = cam_at.map(|(_, g)| g);
     let exit_mis_on = exit_mis(stack, exit, wo, cam_at);
-    let cam = Camera::new(stack, &mut chain, exit, (cam_at, exit_mis_on), rng);
+    let cam = Camera::new(stack, &mut chain, exit, cam_at, exit_mis_on, rng);
     // The last vertex that sent light into the camera's gap: its depth and its density.
     let mut cam_prev: Option<(f32, f32)> = None;
     if let Some(r) = refl {
@@ -1764,8 +1747,8 @@ fn walk<const FULL: bool>(
                 let from = slab.phase_from(-dir);
                 let in_cam_gap = cam_gap == Some(pos.gap);
                 let mis_here = exit_mis_on && exit.k(pos.gap) == 1;
-                // The density of arriving here, for the camera's share of the exit's weight.
-                let arrive = match (mis_here && in_cam_gap, cam_prev) {
+                // The density of arriving here, for the camera's share of the weights.
+                let arrive = match (in_cam_gap, cam_prev) {
                     (true, Some((zx, px))) => Camera::arrival(slab, pos.z, dir, zx, px),
                     _ => f32::INFINITY,
                 };
@@ -1776,18 +1759,14 @@ fn walk<const FULL: bool>(
                 } else if let Some(l) = chain.get(stack, exit, exit.k(pos.gap)) {
                     let t = stack.transmittance_from(&at, l.u);
                     let ph = from.eval(l.u);
-                    let w = if mis_here && l.pdf.is_finite() && l.pdf > 0.0 {
-                        let e = ph * (t.element_sum() / 3.0) / l.pdf;
-                        let c = camera_ratio(slab, dir, ph, t.x, l.u, arrive);
-                        1.0 / (1.0 + e * e + c * c)
+                    // Against the camera vertex and, near a grazing exit, the walk's own exit.
+                    let e = if mis_here && l.pdf.is_finite() && l.pdf > 0.0 {
+                        ph * (t.element_sum() / 3.0) / l.pdf
                     } else {
-                        match (in_cam, cam_prev) {
-                            (Some(c), Some((zx, px))) => {
-                                c.walk_weight(slab, pos.z, dir, zx, px, ph, t.x)
-                            }
-                            _ => 1.0,
-                        }
+                        0.0
                     };
+                    let c = camera_ratio(slab, dir, ph, t.x, l.u, arrive);
+                    let w = 1.0 / (1.0 + e * e + c * c);
                     f += beta * ph * t * l.a * w;
                     if let Some((m, mirror)) = l.mirror {
                         let t = stack.transmittance_from(&at, m);

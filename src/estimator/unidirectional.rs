@@ -77,10 +77,10 @@
 //! **sample** is a weighted random walk from `wi`: absorption (media, Fresnel, albedo) stays in
 //! the throughput, which is the sample weight, and a path ends by Russian roulette only once
 //! its throughput falls below `ROULETTE_BELOW`. eval's light path does the same after interface
-//! events and its first medium vertices (all of them over a Lambertian base); after later
-//! medium vertices it keeps the analog roulette (survival = throughput), which in dense media
-//! over a conductor saves more time than the extra vertices would save variance
-//! (`weighted_medium_vertices`). Under a coat over one dense slab on a Lambertian base its
+//! events and every medium vertex but in a forward-scattering medium over a glossy base (the
+//! first ones there); after later medium vertices it keeps the analog roulette (survival =
+//! throughput), which in dense forward media saves more time than the extra vertices would save
+//! variance (`weighted_medium_vertices`). Under a coat over one dense slab on a Lambertian base its
 //! threshold is relative to the coat's transmittance for the entering light
 //! (`roulette_entry_scale`).
 
@@ -99,28 +99,38 @@ use crate::Rgb;
 /// random), which is where most of the variance of an analog walk came from.
 const ROULETTE_BELOW: f32 = 0.25;
 
-/// Medium vertices of an eval path that keep the weighted walk's roulette over a glossy or
-/// transmitting base: the high-albedo channel of a dense medium needs long paths, the others
-/// pay their time. Measured on the bench (0.3.4, with `first_collision`, whose gains in the
-/// absorbed channels left room for it): 24 rather than 8 lifts the red mugs' R 0.82-0.92x ->
-/// 1.08-1.19x the random walk, the dense forward medium's B at grazing 0.82x -> 1.0x and
-/// velvet's R 0.96x -> 1.5x, at 5-15% of the other channels' lead (car paint off-specular G
-/// 1.05x -> 0.97x, GHZ18's conductor 1.1x; 4 -> 8 had been 0.4-0.6x -> 0.7-0.95x at grazing).
+/// Medium vertices of an eval path that keep the weighted walk's roulette in a
+/// forward-scattering medium over a glossy or transmitting base: the high-albedo channel of a
+/// dense medium needs long paths, the others pay their time. Measured on the bench (0.3.4, with
+/// `first_collision`, whose gains in the absorbed channels left room for it): 24 rather than 8
+/// lifts the dense forward medium's B at grazing 0.82x -> 1.0x the random walk, at 5-15% of the
+/// other channels' lead (4 -> 8 had been 0.4-0.6x -> 0.7-0.95x at grazing).
 const WEIGHTED_MEDIUM_VERTICES: u32 = 24;
 
-/// Medium vertices of an eval path that keep the weighted walk's roulette: all of them over a
-/// Lambertian base under a coat, whose light comes back down through the media again and
-/// again (measured: 0.75x -> 1.3x the random walk in the high-albedo channels of a coated
-/// diffuse, 0.6x -> 1.2x for the mug at grazing), `WEIGHTED_MEDIUM_VERTICES` otherwise: over
-/// a conductor the analog roulette in dense media saves more time than it costs variance (car
-/// paint 0.65x -> 0.5x with the weighted walk throughout), and an exposed medium (velvet) lets
-/// its light out at once (its weakest channel 0.55-0.8x -> 0.75-1.1x with the cap). A function
-/// of the stack, so either is unbiased.
+/// Medium vertices of an eval path that keep the weighted walk's roulette: all of them, but in
+/// a forward-scattering medium (Henyey-Greenstein `g >= PEAKED_PHASE`) over a glossy or
+/// transmitting base or exposed, `WEIGHTED_MEDIUM_VERTICES`. Over a Lambertian base under a
+/// coat the light comes back down through the media again and again (measured: 0.75x -> 1.3x
+/// the random walk in the high-albedo channels of a coated diffuse, 0.6x -> 1.2x for the mug at
+/// grazing); over a conductor, an isotropic or mildly forward medium's bright channel keeps
+/// bringing light back after many vertices too (measured on the bench against the cap of 24, 1
+/// / (relative variance × instructions per path), R/G/B: the red mugs 1.09-1.15/0.95-0.96/
+/// 0.95-0.96 at every pair, their G and B leading the random walk 5-4000x; GHZ18's conductor
+/// 1.01/0.99/0.99, velvet 1.01/1.00/1.00, car paint, the brushed lacquer, the paper's Fig. 2
+/// stack and weak near-specular within 0.3%), while in a dense forward medium, whose light runs
+/// deep and comes back little, the cap saves more time than the extra vertices save variance
+/// (without it 0.90-0.95x at four of five pairs). A function of the stack, so either is
+/// unbiased.
 fn weighted_medium_vertices(stack: &Stack) -> u32 {
     let exposed = stack.gaps[0].count > 0;
+    let forward = stack
+        .slabs
+        .iter()
+        .any(|s| s.scatters && matches!(s.phase, crate::medium::Phase::Hg(g) if g >= PEAKED_PHASE));
     match stack.interfaces.last().map(|it| &it.kind) {
         Some(crate::interface::Kind::Diffuse { .. }) if !exposed => u32::MAX,
-        _ => WEIGHTED_MEDIUM_VERTICES,
+        _ if forward => WEIGHTED_MEDIUM_VERTICES,
+        _ => u32::MAX,
     }
 }
 

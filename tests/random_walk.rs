@@ -1099,3 +1099,45 @@ fn agrees_on_three_way_near_the_peak() {
         (0.0003, 0.002),
     );
 }
+
+/// Off the peak of an opaque base too wide for the full three-way strategies over a scattering
+/// gap, the medium vertices alone connect along the reflected link (`medium_link_pays`), the
+/// entry and the reflections under the top keeping the two-way weights: GHZ18's conductor and
+/// the brushed lacquer (an SGGX fibre medium) off the specular peak, each to a 0.17% standard
+/// error (dropping the reflected link's connections while the weights still count them is
+/// 8-25% low there).
+#[test]
+fn agrees_on_the_medium_reflected_link() {
+    let u = LayeredEstimator::Unidirectional;
+    let ghz18 = material(&[
+        LayeredLayer::dielectric(1.5, 0.1),
+        LayeredLayer::medium(1.0, [1.0; 3], [0.95, 0.5, 0.5], 0.0),
+        LayeredLayer::conductor([0.2, 0.924, 1.102], [3.912, 2.452, 2.142], 0.1),
+    ]);
+    agree(
+        "GHZ18's conductor, off-specular",
+        &ghz18,
+        u,
+        dir(30.0, 0.0),
+        dir(45.0, 90.0),
+        4.5,
+    );
+    let brushed = material(&[
+        LayeredLayer::dielectric(1.5, 0.05),
+        LayeredLayer::sggx_medium(
+            0.3,
+            [2.0; 3],
+            [0.95, 0.85, 0.6],
+            layered::sggx::fibre(glam::Vec3::X, 0.15),
+        ),
+        LayeredLayer::conductor([1.66, 0.88, 0.52], [9.22, 6.27, 4.84], 0.1),
+    ]);
+    agree(
+        "brushed lacquer, off-specular",
+        &brushed,
+        u,
+        dir(30.0, 0.0),
+        dir(45.0, 90.0),
+        4.5,
+    );
+}

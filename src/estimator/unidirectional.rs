@@ -968,11 +968,19 @@ const THREE_WAY_REDUCED_DEPTH: f32 = 2.0;
 /// conductor) or a dense isotropic gap (red mug, tau(1-g) 3.2) runs 1.4-1.7x faster at about
 /// the same variance (car paint 0.6x -> 0.95x, red mug 0.5x -> 0.75x in R).
 fn scattering_gap_pays(stack: &Stack) -> bool {
+    base_width(stack) < THREE_WAY_BASE_ALPHA && reduced_depth(stack) < THREE_WAY_REDUCED_DEPTH
+}
+
+/// Roughness (geometric mean of the two axes) of the interface under the top.
+fn base_width(stack: &Stack) -> f32 {
     let g = stack.interfaces[1].ggx;
-    if (g.ax * g.ay).sqrt() >= THREE_WAY_BASE_ALPHA {
-        return false;
-    }
-    let reduced: f32 = stack
+    (g.ax * g.ay).sqrt()
+}
+
+/// Reduced optical depth `sum tau (1 - g)` (channel mean, SGGX counted as isotropic) of the
+/// scattering slabs of the gap under the top.
+fn reduced_depth(stack: &Stack) -> f32 {
+    stack
         .slabs_of(1)
         .iter()
         .filter(|s| s.scatters)
@@ -983,8 +991,35 @@ fn scattering_gap_pays(stack: &Stack) -> bool {
             };
             s.sigma_t.element_sum() / 3.0 * s.thickness * (1.0 - g)
         })
-        .sum();
-    reduced < THREE_WAY_REDUCED_DEPTH
+        .sum()
+}
+
+/// Base roughness below which, off the base's peak over a scattering gap of reduced depth below
+/// `THREE_WAY_REDUCED_DEPTH` whose base is too wide for `scattering_gap_pays`, the medium
+/// vertices connect along the reflected link (`medium_link_pays`).
+const MEDIUM_LINK_BASE_ALPHA: f32 = 0.125;
+
+/// Whether, off the peak of an opaque base under a scattering gap that `scattering_gap_pays`
+/// leaves out for the base's width, the three-way strategies pay at the medium vertices alone: light that
+/// scattered reaches the base's lobe towards the chain link only from a narrow set of
+/// directions, which the walk's own sampled direction finds by chance (the base's chain
+/// connections after a medium vertex were 58-73% of the brushed lacquer's variance off the
+/// peak for 25-32% of its value) and the reflected link samples from the exit side. The
+/// entry's refraction and the reflections under the top keep the two-way weights and there is
+/// no fourth strategy (`Reflected2`): over these wider bases they cost time for nothing
+/// (measured: 19% more instructions per path at the same variance). Measured on the bench's
+/// off-specular pair (1 / (relative variance × instructions per path) against the two-way
+/// strategies, R/G/B): the brushed lacquer (SGGX medium over an α 0.1 metal) 1.13/1.29/1.78,
+/// GHZ18's conductor (τ 1 isotropic medium over α 0.1) 1.33/4.03/2.50 (the variance at
+/// 0.19-0.68x for 30% more instructions); car paint (α 0.15) 1.56/1.21/0.91, left out for its
+/// B; the red mugs' dense medium (reduced depth 3.2) 0.84 in R; eight slabs, whose
+/// interface under the top is a rough dielectric that lets most light through, 0.92 (the
+/// same variance). Opaque bases only. A function of the stack, so the choice keeps the
+/// estimator unbiased.
+fn medium_link_pays(stack: &Stack) -> bool {
+    stack.interfaces[1].is_opaque()
+        && base_width(stack) < MEDIUM_LINK_BASE_ALPHA
+        && reduced_depth(stack) < THREE_WAY_REDUCED_DEPTH
 }
 
 /// Near the base's specular peak over a scattering gap, the three-way strategies pay only when
@@ -1611,11 +1646,16 @@ pub fn light_path(
 /// `three_way` allows them and they pay. Over a clear gap, near the base's specular peak, the
 /// chain connection alone samples the single bounce well and the other strategies only cost
 /// time and dilute its weight. Over a scattering gap, only a narrow base under a gap that
-/// keeps light directional gains from them (see `scattering_gap_pays`).
+/// keeps light directional gains from them (see `scattering_gap_pays`), and off the peak of a
+/// wider base the reflected link at the medium vertices (`medium_link_pays`).
 fn three_way_pays(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
     three_way(stack, wi, wo)
         && if scattering_depth(stack, 1, None) > 0.0 {
-            scattering_gap_pays(stack) && (off_peak(stack, wi, wo) || base_narrower(stack))
+            if scattering_gap_pays(stack) {
+                off_peak(stack, wi, wo) || base_narrower(stack)
+            } else {
+                medium_link_pays(stack) && off_peak(stack, wi, wo)
+            }
         } else {
             off_peak(stack, wi, wo)
         }
@@ -1679,7 +1719,13 @@ fn walk<const FULL: bool>(
     } else {
         None
     };
-    let refl2 = refl.and_then(|r| Reflected2::new(stack, &r, depth1, rng));
+    // Off the peak of a wider base the three-way strategies at the medium vertices alone
+    // (`medium_link_pays`): the entry and the reflections under the top keep the two-way
+    // weights, and there is no fourth strategy.
+    let medium_only = tw && depth1 > 0.0 && !scattering_gap_pays(stack);
+    let refl2 = refl
+        .filter(|_| !medium_only)
+        .and_then(|r| Reflected2::new(stack, &r, depth1, rng));
     // The camera's gap, whether or not this call's camera vertex exists (the weights of the
     // walk's exit after a medium vertex count the camera's strategy either way).
     let cam_at = if FULL { Camera::gap(stack, exit) } else { None };
@@ -1688,7 +1734,7 @@ fn walk<const FULL: bool>(
     let cam = Camera::new(stack, &mut chain, exit, cam_at, exit_mis_on, rng);
     // The last vertex that sent light into the camera's gap: its depth and its density.
     let mut cam_prev: Option<(f32, f32)> = None;
-    if let Some(r) = refl {
+    if let (Some(r), false) = (refl, medium_only) {
         // The entry's refraction connected to the reflected link.
         let top = &stack.interfaces[0];
         let d = -r.up;
@@ -1942,7 +1988,7 @@ fn walk<const FULL: bool>(
                         }
                     }
                 }
-                if let (0, false, Some(r)) = (j, above, refl) {
+                if let (0, false, Some(r), false) = (j, above, refl, medium_only) {
                     // A reflection under the top, down along the reflected link.
                     let d = -r.up;
                     let x = match prev {
@@ -2045,8 +2091,10 @@ fn walk<const FULL: bool>(
                     }
                 }
                 prev = match (tw, j, prev) {
-                    (true, 0, Prev::Entry) => Prev::DownFrom(s.pdf * crossing(depth1, s.dir), 0.0),
-                    (true, 0, _) if reflected && !above => {
+                    (true, 0, Prev::Entry) if !medium_only => {
+                        Prev::DownFrom(s.pdf * crossing(depth1, s.dir), 0.0)
+                    }
+                    (true, 0, _) if reflected && !above && !medium_only => {
                         let x = match prev {
                             Prev::ExitReflection(p, _) => fourth(it.pdf(s.dir, a), p, a, depth1),
                             _ => 0.0,

@@ -11,8 +11,15 @@ use crate::stats::{agreement, combine, merge_all, rel_sq_err, Stats};
 
 /// Rounds of the long runs: each estimator runs `1 / ROUNDS` of its budget per round, in an
 /// order that turns with the round, so that a slow spell of the shared machine falls on all of
-/// them alike; the rounds also give the jackknife error of the efficiency ratios.
-pub const ROUNDS: usize = 8;
+/// them alike; the rounds also give the jackknife error of the efficiency ratios. Rounds of a
+/// few tens of milliseconds: measured with `case` on the coffee machine at normal incidence
+/// (the same paths per estimator, five repetitions), the random walk's time per path over
+/// ours spread 0.85-0.95 in 8 rounds and 0.91-0.93 in 64, whose mean matches the ratio of
+/// their instruction counts (0.90); the slow spells of a shared machine last longer than a
+/// round of 8.
+pub const ROUNDS: usize = 64;
+// The seeds give each round 2^28 and each estimator 2^36 (`run_material`).
+const _: () = assert!(ROUNDS <= 1 << 8);
 
 /// Everything measured on one material at one direction pair.
 #[derive(Clone, Debug)]
@@ -145,8 +152,10 @@ pub fn run_material(cfg: &Config, mat: &Material, pairs: &[Pair], seed_base: u64
                 if case.failed[e].is_some() {
                     continue;
                 }
+                // A round's paths take consecutive seeds from its own 2^28 (64 rounds within
+                // an estimator's 2^36).
                 let seed =
-                    seed_base + ((pi as u64) << 40) + ((e as u64) << 36) + ((round as u64) << 31);
+                    seed_base + ((pi as u64) << 40) + ((e as u64) << 36) + ((round as u64) << 28);
                 match long_run(
                     &ms[e],
                     &pair.wi,

@@ -345,7 +345,7 @@ const EXIT_SAMPLES: usize = 3;
 /// scattering gap on a Lambertian base (`THIN_DEPTH`). Under the three-way
 /// MIS (`three_way`: off the base's peak) `EXIT_SAMPLES_THREE_WAY`, used at the first base
 /// vertex only. A stochastic exit interface pays a walk per sample.
-fn exit_samples(stack: &Stack, exit: Exit, tw: bool) -> usize {
+fn exit_samples(stack: &Stack, exit: Exit, tw: bool, wi: Vec3) -> usize {
     if stack.n() < 2 {
         return 1;
     }
@@ -366,6 +366,8 @@ fn exit_samples(stack: &Stack, exit: Exit, tw: bool) -> usize {
         } else {
             1
         }
+    } else if tw && potential_applies(stack, exit, wi) {
+        EXIT_SAMPLES_NARROW
     } else if tw {
         EXIT_SAMPLES_THREE_WAY
     } else {
@@ -417,6 +419,25 @@ const THIN_EXIT_SAMPLES: usize = 2;
 /// 1.22/1.31/1.27× and off-specular 1.04/1.32/1.28×; three samples gained 1.15-1.42× in G/B
 /// but lost 0.91× in R (the metal's bright channel, whose light bounces most).
 const EXIT_SAMPLES_THREE_WAY: usize = 2;
+
+/// `EXIT_SAMPLES_THREE_WAY` over a narrow base (where `peak_potential` applies), with the
+/// three-way strategies at the first `THREE_WAY_SOURCE_VERTICES` only: see there.
+const EXIT_SAMPLES_NARROW: usize = 3;
+
+/// Over a narrow base (where `peak_potential` applies), the vertices of a path that may be
+/// the source of the three-way strategies (the entry, vertex 1, and the first reflection under
+/// the top, vertex 3; a later reflection under the top keeps the two-way weights, and a base
+/// vertex connects along the twice-reflected link only when the next vertex may be a source).
+/// The roulette's floor keeps the light trapped between the two narrow lobes alive for the
+/// bright channel, and each later bounce took the full machinery (the teapot off-specular: 8.1
+/// vertices a path against the random walk's 5.0, 2.5x its instructions), while the absorbed
+/// channels' light is the single bounce. Measured on the bench's teapot (1 / (relative variance
+/// × instructions per path) against every vertex and two exit samples, R/G/B): off-specular
+/// 0.89/1.23/1.20, oblique 1.08/1.15/1.13, the other pairs within 0.3% (the cap alone:
+/// 0.92/1.14/1.14 and 1.05/1.09/1.09); over wider bases the cap lost up to 0.19x in R (weak
+/// near-specular, the lacquered metals, pbrt's coated conductor, the paper's Fig. 2 stack) and
+/// three exit samples 0.94-0.95x: narrow bases only.
+const THREE_WAY_SOURCE_VERTICES: u32 = 3;
 
 /// Where light enters through the exit interface (reflection) over a gap with `n1 > 1` exit
 /// samples (`exit_samples`: no scattering there), the single bounce off the interface below
@@ -1634,7 +1655,7 @@ pub fn light_path(
     let tw = three_way_pays(stack, wi, wo);
     let exit = Exit::of(stack, wo);
     // The chain's samples of link 1, counted once for the dispatch and the walk.
-    let n1 = exit_samples(stack, exit, tw);
+    let n1 = exit_samples(stack, exit, tw, wi);
     if tw || full_strategies(stack, exit, n1, wi, wo) {
         walk::<true>(stack, (wi, wo, tw), n1, rng, stats)
     } else {
@@ -1723,6 +1744,12 @@ fn walk<const FULL: bool>(
     // (`medium_link_pays`): the entry and the reflections under the top keep the two-way
     // weights, and there is no fourth strategy.
     let medium_only = tw && depth1 > 0.0 && !scattering_gap_pays(stack);
+    // Over a narrow base the three-way sources are the path's first vertices only.
+    let source_vertices = if tw && potential_applies(stack, exit, wi) {
+        THREE_WAY_SOURCE_VERTICES
+    } else {
+        u32::MAX
+    };
     let refl2 = refl
         .filter(|_| !medium_only)
         .and_then(|r| Reflected2::new(stack, &r, depth1, rng));
@@ -1988,7 +2015,10 @@ fn walk<const FULL: bool>(
                         }
                     }
                 }
-                if let (0, false, Some(r), false) = (j, above, refl, medium_only) {
+                // Whether this vertex may be a source of the three-way strategies, and the next.
+                let source = vertex <= source_vertices;
+                let next_source = vertex < source_vertices;
+                if let (0, false, Some(r), false, true) = (j, above, refl, medium_only, source) {
                     // A reflection under the top, down along the reflected link.
                     let d = -r.up;
                     let x = match prev {
@@ -1998,7 +2028,7 @@ fn walk<const FULL: bool>(
                     let w = r.weight(own(d) * crossing(depth1, d), x, 1.0);
                     f += beta * it.eval(a, d) * stack.gap_transmittance(1, d) * r.a * w;
                 }
-                if let (1, true, Some(r), Some(r2)) = (j, above, refl, refl2) {
+                if let (1, true, Some(r), Some(r2), true) = (j, above, refl, refl2, next_source) {
                     // A base vertex sending light up to the top and back along the twice
                     // reflected link.
                     let pb = own(r2.up2);
@@ -2094,7 +2124,7 @@ fn walk<const FULL: bool>(
                     (true, 0, Prev::Entry) if !medium_only => {
                         Prev::DownFrom(s.pdf * crossing(depth1, s.dir), 0.0)
                     }
-                    (true, 0, _) if reflected && !above && !medium_only => {
+                    (true, 0, _) if reflected && !above && !medium_only && source => {
                         let x = match prev {
                             Prev::ExitReflection(p, _) => fourth(it.pdf(s.dir, a), p, a, depth1),
                             _ => 0.0,
@@ -2193,7 +2223,7 @@ mod tests {
     /// `full_strategies` as `light_path` asks it, off the three-way strategies.
     fn full(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
         let exit = Exit::of(stack, wo);
-        full_strategies(stack, exit, exit_samples(stack, exit, false), wi, wo)
+        full_strategies(stack, exit, exit_samples(stack, exit, false, wi), wi, wo)
     }
 
     fn stack(json: &str) -> Stack {
@@ -2258,7 +2288,7 @@ mod tests {
             for &(ti, pi, to, po) in &pairs {
                 let (wi, wo) = (dir(ti, pi), dir(to, po));
                 assert!(!three_way_pays(&s, wi, wo) && !full(&s, wi, wo));
-                let n1 = exit_samples(&s, Exit::of(&s, wo), false);
+                let n1 = exit_samples(&s, Exit::of(&s, wo), false, wi);
                 for seed in 0..2000u64 {
                     let mut stats = PathStats::default();
                     let mut a = Sampler::new(seed);
@@ -2289,7 +2319,7 @@ mod tests {
         // Lambertian one near grazing over a gap that does not scatter.
         let split = |s: &Stack, (wi, wo): (Vec3, Vec3)| {
             let exit = Exit::of(s, wo);
-            split_entry(s, exit, exit_samples(s, exit, false), wi, wo).is_some()
+            split_entry(s, exit, exit_samples(s, exit, false, wi), wi, wo).is_some()
         };
         let grazing = (dir(85.0, 0.0), dir(80.0, 180.0));
         let lambertian = |gap: &str| {

@@ -12,7 +12,7 @@ from ._lib import (LIB_PATH, SAMPLE_CAP_HIT, SAMPLE_DELTA, SAMPLE_REFLECTION,
 from .errors import LayeredError
 from .material import Material, Samples, load, material_names, textures
 
-__version__ = "0.4.8"
+__version__ = "0.4.9"
 
 __all__ = ["Material", "Samples", "LayeredError", "load", "material_names", "textures",
            "batch_seed", "library_version", "LIB_PATH", "SAMPLE_REFLECTION", "SAMPLE_TRANSMISSION",

@@ -22,12 +22,17 @@ pub fn findings(r: &Report, o: &mut String) {
     o.push('\n');
 }
 
-/// Efficiency of the in-house GHZ18 against its authors' code, measured from outside the
-/// project (the issue that asked for the random walk): a fair stand-in on most stacks, weaker
-/// on near-specular bases. Not re-measurable here: the authors' code is neither in the
-/// repository nor in the package registries this machine reaches.
+/// Efficiency of the in-house GHZ18 up to 0.4.8 against its authors' code, measured from
+/// outside the project (the issue that asked for the random walk): a fair stand-in on most
+/// stacks, weaker on near-specular bases. Not re-measurable here: the authors' code does not
+/// run on this machine (neither in the repository nor in the package registries it reaches).
 const STAND_IN_MOST: (f64, f64) = (0.6, 1.8);
 const STAND_IN_NEAR_SPECULAR: (f64, f64) = (0.14, 0.66);
+/// The authors' code's relative variance of one path on a coat over a dense forward medium
+/// (tau 2-5, g 0.9-0.95) over an alpha 0.01 conductor, from the same measurement.
+const AUTHORS_DENSE_FORWARD_REL_VAR: (f64, f64) = (0.5, 2.0);
+/// Henyey-Greenstein g from which a medium counts as dense-forward for that comparison.
+const FORWARD_G: f32 = 0.9;
 /// Base roughness at or below which a base counts as near-specular for that measurement.
 const NEAR_SPECULAR_ALPHA: f32 = 0.025;
 
@@ -42,7 +47,8 @@ fn near_specular_base(m: &layered::LayeredMaterial) -> bool {
 }
 
 /// What the ratios against GHZ18 mean given how the stand-in compares with the authors' code:
-/// on near-specular bases the ratios over-state ours by up to 1/0.14.
+/// the outside measurement (of the stand-in up to 0.4.8), what 0.4.9 took from their code, and
+/// the stand-in's per-path variance where theirs is known.
 fn ghz18_stand_in(r: &Report, o: &mut String) {
     let near: Vec<&str> = r
         .materials
@@ -50,7 +56,14 @@ fn ghz18_stand_in(r: &Report, o: &mut String) {
         .filter(|m| near_specular_base(&m.m))
         .map(|m| m.name.as_str())
         .collect();
+    let forward: Vec<&str> = r
+        .materials
+        .iter()
+        .filter(|m| near_specular_base(&m.m) && dense_forward(&m.m))
+        .map(|m| m.name.as_str())
+        .collect();
     let mut lowest: Option<(f64, String)> = None;
+    let mut forward_var: Option<(f64, f64)> = None;
     for c in r
         .cases
         .iter()
@@ -65,38 +78,69 @@ fn ghz18_stand_in(r: &Report, o: &mut String) {
                 }
             }
         }
+        if let (true, Some(s)) = (forward.contains(&c.material.as_str()), c.long[BI]) {
+            let v = rel_var(s.var(), c.reference);
+            forward_var = Some(forward_var.map_or((v, v), |(a, b)| (a.min(v), b.max(v))));
+        }
     }
     let _ = write!(
         o,
-        "- **The GHZ18 baseline is the in-house bidirectional estimator**, measured from outside the \
-         project against its authors' code at {:.1}–{:.1}× their efficiency on most stacks but \
-         {:.2}–{:.2}× on near-specular bases (conductor α ≤ {}); its authors' code is not available \
-         on this machine (not in the repository, not in the package registries it reaches), so that \
-         gap is not closed here and the ratios against GHZ18 on those bases over-state ours by up to \
-         {:.1}×.",
+        "- **The GHZ18 baseline is the in-house bidirectional estimator.** Measured from outside \
+         the project against its authors' code, the stand-in up to 0.4.8 had {:.1}–{:.1}× their \
+         efficiency on most stacks but {:.2}–{:.2}× on near-specular bases (conductor α ≤ {}). \
+         Their published code differs in two ways that 0.4.9 adopts: it joins every pair of \
+         vertices both ways (each vertex's sampled direction to the other, evaluated there), and \
+         no walk ends by a roulette on the path-measure throughput (the stand-in's, per unit \
+         depth at a medium vertex, ended most walks at their first collision in a dense medium). \
+         Their code does not run on this machine (not in the package registries it reaches), so \
+         the efficiency is not re-measured;",
         STAND_IN_MOST.0,
         STAND_IN_MOST.1,
         STAND_IN_NEAR_SPECULAR.0,
         STAND_IN_NEAR_SPECULAR.1,
         NEAR_SPECULAR_ALPHA,
-        1.0 / STAND_IN_NEAR_SPECULAR.0,
     );
+    match forward_var {
+        Some((a, b)) => {
+            let _ = write!(
+                o,
+                " on the regime where theirs is known (a coat over a dense forward medium over an \
+                 α 0.01 conductor), their relative variance of one path was {:.1}–{:.1} and the \
+                 stand-in's is {a:.2}–{b:.2} ({}, over the direction pairs, channel mean).",
+                AUTHORS_DENSE_FORWARD_REL_VAR.0,
+                AUTHORS_DENSE_FORWARD_REL_VAR.1,
+                forward.join(", "),
+            );
+        }
+        None => {
+            let _ = write!(
+                o,
+                " no bench material here is of the regime where theirs is known."
+            );
+        }
+    }
     match lowest {
         Some((x, what)) => {
             let _ = writeln!(
                 o,
-                " Near-specular materials here: {}; their lowest ratio against the stand-in is {:.2}× \
-                 ({what}), so against the authors' code between {:.2}× and {:.2}×.",
+                " Near-specular materials here: {}; their lowest ratio against the stand-in is \
+                 {x:.2}× ({what}).",
                 near.join(", "),
-                x,
-                x * STAND_IN_NEAR_SPECULAR.0,
-                x * STAND_IN_NEAR_SPECULAR.1,
             );
         }
         None => {
             let _ = writeln!(o, " No bench material here has a near-specular base.");
         }
     }
+}
+
+/// Whether `m` has a Henyey-Greenstein medium of `g >= FORWARD_G` and optical depth above 1.
+fn dense_forward(m: &layered::LayeredMaterial) -> bool {
+    m.layers[..m.num_layers as usize].iter().any(|l| {
+        l.kind == layered::LayeredLayerKind::Medium as u32
+            && l.g.value[0] >= FORWARD_G
+            && l.sigma_t.value.iter().sum::<f32>() / 3.0 * l.thickness.value[0] > 1.0
+    })
 }
 
 /// The 2× target against GHZ18 per material and channel, and the worst cases.

@@ -47,6 +47,21 @@ fn bidirectional_agrees_with_unidirectional() {
             300_000,
         ),
     ];
+    // Off the peak of a narrow metal under a dense forward medium our estimator joins
+    // bidirectional subpaths with the camera's cut short: against GHZ18's full subpaths.
+    let dense_forward = material(&[
+        LayeredLayer::dielectric(1.5, 0.05),
+        LayeredLayer::medium(1.0, [3.0; 3], [0.5, 0.8, 0.95], 0.9),
+        LayeredLayer::conductor([1.66, 0.88, 0.52], [9.22, 6.27, 4.84], 0.01),
+    ]);
+    let cases = cases.into_iter().chain([(
+        "dense forward medium, narrow metal, off-specular (bidirectional joins)",
+        dense_forward,
+        dir(30.0, 0.0),
+        dir(45.0, 90.0),
+        1_000_000,
+        1_000_000,
+    )]);
     for (name, m, wi, wo, nu, nb) in cases {
         let u = par_eval(&with(m, LayeredEstimator::Unidirectional), wi, wo, nu, 1);
         let b = par_eval(&with(m, LayeredEstimator::Bidirectional), wi, wo, nb, 2);

@@ -193,6 +193,7 @@ fn trace(
     rng: &mut Sampler,
     stats: &mut PathStats,
     path: &mut Path,
+    cap: usize,
 ) {
     path.clear();
     let start_gap = if dir.z < 0.0 { 0 } else { stack.n() };
@@ -294,6 +295,9 @@ fn trace(
         v.beta_out = beta_out / q;
         beta = v.beta_out;
         path.push(v);
+        if path.len() >= cap {
+            return;
+        }
         prev_z = c.z;
         prev_medium = medium;
         if let Kind::Interface(j) = kind {
@@ -368,10 +372,34 @@ pub fn eval_path(
     rng: &mut Sampler,
     stats: &mut PathStats,
 ) -> Rgb {
+    eval_capped(stack, wi, wo, MAX_VERTICES, rng, stats)
+}
+
+/// `eval_path` with the camera subpath cut after `camera_vertices` vertices (the last one
+/// still samples its way on, for the joins from it): the strategies with a longer camera part
+/// leave the balance heuristic, so the estimate stays unbiased (the light subpath reaches every
+/// path). GHZ18 trace both subpaths in full; our estimator uses the cut where its own
+/// strategies lose to theirs (`unidirectional::bidirectional_pays`).
+pub fn eval_capped(
+    stack: &Stack,
+    wi: Vec3,
+    wo: Vec3,
+    camera_vertices: usize,
+    rng: &mut Sampler,
+    stats: &mut PathStats,
+) -> Rgb {
     let (mut light, mut camera) = (Path::new(), Path::new());
-    trace(stack, -wi, true, rng, stats, &mut light);
-    trace(stack, -wo, false, rng, stats, &mut camera);
-    let sums = Sums::new(&light, &camera);
+    trace(stack, -wi, true, rng, stats, &mut light, MAX_VERTICES);
+    trace(
+        stack,
+        -wo,
+        false,
+        rng,
+        stats,
+        &mut camera,
+        camera_vertices.max(1),
+    );
+    let sums = Sums::new(&light, &camera, camera_vertices.max(1));
     join_all(stack, wi, wo, &light, &camera, |j, mirror| {
         sums.weight(&light, &camera, j, mirror)
     })
@@ -477,10 +505,12 @@ fn join_all(
 struct Sums {
     light: ArrayVec<f32, MAX_VERTICES>,
     camera: ArrayVec<f32, MAX_VERTICES>,
+    /// The camera subpath's cut (`eval_capped`); `MAX_VERTICES` for none.
+    cap: usize,
 }
 
 impl Sums {
-    fn new(light: &Path, camera: &Path) -> Sums {
+    fn new(light: &Path, camera: &Path, cap: usize) -> Sums {
         // P(0) = 0; P(k) = sigma_{k-1} (1 + mu_{k-1} + P(k-1)) while x_{k+1} exists, with
         // sigma_{k-1} = segC dirC / (segL dirL) and mu_{k-1} = segL / segC at x_k, x_{k+1}.
         let mut l = ArrayVec::new();
@@ -510,6 +540,7 @@ impl Sums {
         Sums {
             light: l,
             camera: c,
+            cap,
         }
     }
 
@@ -520,6 +551,8 @@ impl Sums {
         // Light side: dir_c_s + sigma~ (1 + sigma_{s-2} (1 + mu_{s-2} + P(s-2))).
         let light_side = if s == 0 {
             0.0
+        } else if self.cap < MAX_VERTICES {
+            self.light_side_cut(light, j)
         } else {
             let x = &light[s - 1];
             let sigma = j.seg_c * j.dir_c_s / x.seg_fwd;
@@ -554,6 +587,36 @@ impl Sums {
             0.0
         }
     }
+
+    /// The light side under a cut camera subpath: term by term from x_s back, each p_k while
+    /// its camera part (n - k vertices) is within the cut, each m_{k+1} while its (n - k - 1)
+    /// is; O(cap) per join.
+    fn light_side_cut(&self, light: &Path, j: &Join) -> f32 {
+        let (s, t, cap) = (j.s, j.t, self.cap);
+        let n = s + t;
+        let x = &light[s - 1];
+        let mut r = j.seg_c * j.dir_c_s / x.seg_fwd;
+        let mut sum = 0.0;
+        if t <= cap {
+            sum += j.dir_c_s;
+        }
+        if t < cap {
+            sum += r;
+        }
+        for k in (0..s - 1).rev() {
+            if n - k - 1 > cap {
+                break;
+            }
+            let (a, b) = (&light[k], &light[k + 1]);
+            let dir_c = if k + 2 == s { j.dir_c_sm1 } else { b.dir_rev };
+            r *= b.seg_rev * dir_c / (a.seg_fwd * a.dir_fwd);
+            if n - k <= cap {
+                sum += r;
+            }
+            sum += r * a.seg_fwd / b.seg_rev;
+        }
+        sum
+    }
 }
 
 /// The densities of the segment joining x_s and y_t and of the directions at its ends, for the
@@ -583,7 +646,7 @@ struct Join {
 ///
 /// O(n) per join: the reference `Sums::weight` is tested against.
 #[cfg(test)]
-fn mis_weight(light: &Path, camera: &Path, j: &Join, mirror: bool) -> f32 {
+fn mis_weight(light: &Path, camera: &Path, j: &Join, mirror: bool, cap: usize) -> f32 {
     let (s, n) = (j.s, j.s + j.t);
     let seg_l = |k: usize| -> f32 {
         match k.cmp(&s) {
@@ -639,9 +702,12 @@ fn mis_weight(light: &Path, camera: &Path, j: &Join, mirror: bool) -> f32 {
             den *= f64::from(seg_c(k) * dir_c(k));
         }
         if den > 0.0 {
+            // p_k's camera part has n - k vertices, m_{k+1}'s n - k - 1.
             let (a, b) = mirror_of(k);
-            sum += num / den;
-            if b > 0.0 {
+            if n - k <= cap {
+                sum += num / den;
+            }
+            if b > 0.0 && n - k - 1 <= cap {
                 sum += num * f64::from(a) / (den * f64::from(b));
             }
         }
@@ -651,9 +717,12 @@ fn mis_weight(light: &Path, camera: &Path, j: &Join, mirror: bool) -> f32 {
         num *= f64::from(seg_c(k + 1) * dir_c(k + 1));
         den *= f64::from(seg_l(k) * dir_l(k + 1));
         if den > 0.0 {
+            // p_k's camera part has n - k vertices, m_{k+1}'s n - k - 1.
             let (a, b) = mirror_of(k);
-            sum += num / den;
-            if b > 0.0 {
+            if n - k <= cap {
+                sum += num / den;
+            }
+            if b > 0.0 && n - k - 1 <= cap {
                 sum += num * f64::from(a) / (den * f64::from(b));
             }
         }
@@ -676,8 +745,9 @@ mod tests {
     use super::*;
     use crate::descriptor::LayeredShadingPoint;
 
-    /// The O(1) weights equal the O(n) sums for every join of many subpath pairs, on stacks
-    /// with media (collision densities), clear gaps and several interfaces.
+    /// The O(1) weights (and the O(cap) ones under a cut camera subpath) equal the O(n) sums
+    /// for every join of many subpath pairs, on stacks with media (collision densities), clear
+    /// gaps and several interfaces.
     #[test]
     fn prefix_sums_match_the_direct_sums() {
         let bench = [
@@ -693,19 +763,29 @@ mod tests {
             let mut rng = Sampler::new(7);
             let mut stats = PathStats::default();
             let joins = std::cell::Cell::new(0);
-            for _ in 0..300 {
+            for i in 0..600 {
+                let cap = [MAX_VERTICES, 1, 3, 8][i % 4];
                 let (mut light, mut camera) = (Path::new(), Path::new());
-                trace(&stack, -wi, true, &mut rng, &mut stats, &mut light);
-                trace(&stack, -wo, false, &mut rng, &mut stats, &mut camera);
-                let sums = Sums::new(&light, &camera);
+                trace(
+                    &stack,
+                    -wi,
+                    true,
+                    &mut rng,
+                    &mut stats,
+                    &mut light,
+                    MAX_VERTICES,
+                );
+                trace(&stack, -wo, false, &mut rng, &mut stats, &mut camera, cap);
+                let sums = Sums::new(&light, &camera, cap);
                 join_all(&stack, wi, wo, &light, &camera, |j, mirror| {
-                    let a = mis_weight(&light, &camera, j, mirror);
+                    let a = mis_weight(&light, &camera, j, mirror, cap);
                     let b = sums.weight(&light, &camera, j, mirror);
-                    // A join whose transmittance underflows contributes nothing either way (and underflows the reference).
+                    // A join whose transmittance underflows contributes nothing either way
+                    // (and underflows the reference).
                     let live = j.seg_l > 1e-30 && j.seg_c > 1e-30;
                     assert!(
                         !live || (a - b).abs() <= 1e-3 * a.max(1e-4),
-                        "{name} s {} t {} mirror {mirror}: {a} vs {b} {j:?}",
+                        "{name} cap {cap} s {} t {} mirror {mirror}: {a} vs {b} {j:?}",
                         j.s,
                         j.t
                     );

@@ -53,6 +53,12 @@
 //! collision along the chain link backwards and an arrival direction from its phase function),
 //! weighed against the walk's own collision there by the power heuristic.
 //!
+//! **Bidirectional joins** (`bidirectional_pays`): off the peak of a narrow base under a
+//! forward-peaked medium, where the light must turn further than the phase function's mean
+//! angle and so turns over several vertices, eval is GHZ18's estimator with the camera subpath
+//! cut after `CAMERA_VERTICES` vertices (`bidirectional::eval_capped`): joins from both ends
+//! share the turn, which next-event connections from the light side alone sample poorly.
+//!
 //! **MIS densities and free flight**: a strategy that samples a direction and then crosses a
 //! scattering gap by free flight reaches the next vertex only if it does not collide, while a
 //! connection carries the transmittance analytically. The densities in the weights include
@@ -1064,17 +1070,20 @@ fn off_peak(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
     peak_distance(stack, wi, wo) > 2.0
 }
 
+/// The direction `w` above the top refracted smoothly into the gap under it, as the direction
+/// pointing up along which light there leaves towards `w` (None where it cannot refract).
+fn into_gap(stack: &Stack, w: Vec3) -> Option<Vec3> {
+    let top = &stack.interfaces[0];
+    let eta = top.eta_below / top.eta_above;
+    let t = Vec3::new(w.x / eta, w.y / eta, 0.0);
+    let z2 = 1.0 - t.length_squared();
+    (z2 > 0.0).then(|| Vec3::new(t.x, t.y, z2.sqrt()))
+}
+
 /// The distance of `wi -> wo` from the specular peak of the base under the top, in roughness
 /// widths (see `off_peak`; infinite where a refraction is impossible).
 fn peak_distance(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
-    let top = &stack.interfaces[0];
-    let eta = top.eta_below / top.eta_above;
-    let inside = |w: Vec3| {
-        let t = Vec3::new(w.x / eta, w.y / eta, 0.0);
-        let z2 = 1.0 - t.length_squared();
-        (z2 > 0.0).then(|| Vec3::new(t.x, t.y, z2.sqrt()))
-    };
-    let (Some(a), Some(b)) = (inside(wi), inside(wo)) else {
+    let (Some(a), Some(b)) = (into_gap(stack, wi), into_gap(stack, wo)) else {
         return f32::INFINITY;
     };
     let h = a + b;
@@ -1599,10 +1608,60 @@ pub fn eval_path(
     rng: &mut Sampler,
     stats: &mut PathStats,
 ) -> Rgb {
+    if bidirectional_pays(stack, wi, wo) {
+        return super::bidirectional::eval_capped(stack, wi, wo, CAMERA_VERTICES, rng, stats);
+    }
     if enters_along_wo(stack, wi, wo) {
         return light_path(stack, wo, wi, rng, stats) * reversal_factor(stack, wi, wo);
     }
     light_path(stack, wi, wo, rng, stats)
+}
+
+/// Camera subpath vertices of the bidirectional joins where they pay (`bidirectional_pays`).
+/// Measured on the bench's dense forward medium over an α 0.01 metal, off-specular (1 /
+/// (relative variance × instructions per path) against GHZ18's full subpaths, R/G/B): a cut
+/// after 2 vertices 0.54/0.57/0.65, 4: 1.53/0.98/0.88, 6: 1.77/1.37/1.07, 8: 1.56/1.46/1.13,
+/// 10: 1.38/1.37/1.14, 14: 1.18/1.18/1.06 (the same at another seed within 1%): the camera's
+/// later vertices bring the low-albedo channels nothing and the bright one little for their
+/// joins' time.
+const CAMERA_VERTICES: usize = 8;
+
+/// Whether eval joins bidirectional subpaths (`bidirectional::eval_capped`) instead of
+/// tracing the light path: reflection off an opaque glossy base under a rough coat, over a gap
+/// that is one forward-peaked Henyey-Greenstein slab (`g >= PEAKED_PHASE`) where the
+/// three-way strategies would apply (`scattering_gap_pays`: base roughness below 0.075,
+/// reduced depth below 2), and the turn from the base's mirror direction to the exit, inside
+/// the gap, wider than the phase function's mean angle (cosine below `g`): light then turns
+/// over several vertices, and joins from both ends share the turn. Measured on the bench's dense
+/// forward medium (g 0.9, τ 3) over an α 0.01 metal under an α 0.05 coat, against GHZ18: ours
+/// 0.88/1.04/1.51x off-specular (a turn of 34°, beyond the phase's 26°), where the joins give
+/// 1.56/1.46/1.13x; at its other pairs (turns of 10° and less) ours leads GHZ18 2.7-37x. No
+/// other bench stack qualifies. A function of the stack and the directions, so unbiased.
+fn bidirectional_pays(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
+    let forward = match stack.slabs_of(1) {
+        [slab] if slab.scatters => match slab.phase {
+            crate::medium::Phase::Hg(g) if g >= PEAKED_PHASE => Some(g),
+            _ => None,
+        },
+        _ => None,
+    };
+    forward.is_some_and(|g| {
+        three_way(stack, wi, wo)
+            && stack.interfaces[1].is_opaque()
+            && !super::bidirectional::unsupported(stack)
+            && scattering_gap_pays(stack)
+            && mirror_turn_cos(stack, wi, wo) < g
+    })
+}
+
+/// The cosine of the angle, inside the gap under the top, between light that refracted from
+/// `wi` and reflected off the base's mean plane and light that leaves towards `wo` (smooth
+/// refractions; 1 where either is impossible, i.e. no turn to share).
+fn mirror_turn_cos(stack: &Stack, wi: Vec3, wo: Vec3) -> f32 {
+    match (into_gap(stack, wi), into_gap(stack, wo)) {
+        (Some(a), Some(b)) => -a.x * b.x - a.y * b.y + a.z * b.z,
+        _ => 1.0,
+    }
 }
 
 /// Whether eval traces light entering along `wo` and connects towards `wi` (reciprocity makes
@@ -2248,6 +2307,49 @@ mod tests {
     fn channels_made(json: &str, made: Rgb) -> Rgb {
         let stack = stack(json);
         unconditional_channels(&stack, &stack.slabs_of(1)[0], made)
+    }
+
+    /// The bidirectional joins apply to the bench's dense forward medium over a narrow metal at
+    /// its off-specular pair only (a turn of 34° against the g 0.9 phase's 26°), not at its
+    /// other pairs nor to any other bench stack at any pair.
+    #[test]
+    fn bidirectional_joins_only_where_the_turn_is_wide() {
+        let pairs = [
+            (0.0, 0.0, 0.0, 0.0),
+            (60.0, 0.0, 40.0, 180.0),
+            (85.0, 0.0, 80.0, 180.0),
+            (30.0, 0.0, 31.0, 180.0),
+            (30.0, 0.0, 45.0, 90.0),
+        ];
+        let dir = |t: f32, p: f32| {
+            let (t, p) = (t.to_radians(), p.to_radians());
+            Vec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos())
+        };
+        let dense = stack(include_str!(
+            "../../bench/materials/dense_forward_near_specular.json"
+        ));
+        for (i, &(ti, pi, to, po)) in pairs.iter().enumerate() {
+            let want = i == 4;
+            assert_eq!(
+                bidirectional_pays(&dense, dir(ti, pi), dir(to, po)),
+                want,
+                "pair {i}"
+            );
+        }
+        let others = [
+            include_str!("../../bench/materials/paper_fig2.json"),
+            include_str!("../../bench/materials/teapot.json"),
+            include_str!("../../bench/materials/weak_near_specular.json"),
+            include_str!("../../bench/materials/coated_diffuse_scattering.json"),
+            include_str!("../../bench/materials/ghz18_conductor.json"),
+            include_str!("../../bench/materials/car_paint.json"),
+        ];
+        for json in others {
+            let s = stack(json);
+            for &(ti, pi, to, po) in &pairs {
+                assert!(!bidirectional_pays(&s, dir(ti, pi), dir(to, po)));
+            }
+        }
     }
 
     /// Where `light_path` runs the walk without the strategies for glossy bases, peaked media

@@ -296,6 +296,9 @@ fn trace(
         beta = v.beta_out;
         path.push(v);
         if path.len() >= cap {
+            // The storage's end truncates the walk; a shorter cut (`eval_capped`'s camera) is
+            // a strategy choice the weights account for.
+            stats.cap_hit |= cap >= MAX_VERTICES;
             return;
         }
         prev_z = c.z;

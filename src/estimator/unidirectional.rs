@@ -1626,12 +1626,20 @@ pub fn eval_path(
 /// joins' time.
 const CAMERA_VERTICES: usize = 8;
 
+/// Highest medium albedo under which eval joins bidirectional subpaths: their light subpath is
+/// stored up to `bidirectional::MAX_VERTICES` (256) vertices and cut there, so the light must
+/// be all but certain to be absorbed or to leave long before (at albedo 0.96 a walk survives
+/// 256 collisions with probability e^-10; measured at albedo 0.999, σt 19, 23% of the paths
+/// reached the end and the estimate was 7% low).
+const MAX_JOINED_ALBEDO: f32 = 0.96;
+
 /// Whether eval joins bidirectional subpaths (`bidirectional::eval_capped`) instead of
 /// tracing the light path: reflection off an opaque glossy base under a rough coat, over a gap
 /// that is one forward-peaked Henyey-Greenstein slab (`g >= PEAKED_PHASE`) where the
 /// three-way strategies would apply (`scattering_gap_pays`: base roughness below 0.075,
 /// reduced depth below 2), and the turn from the base's mirror direction to the exit, inside
-/// the gap, wider than the phase function's mean angle (cosine below `g`): light then turns
+/// the gap, wider than the phase function's mean angle (cosine below `g`), with albedos up to
+/// `MAX_JOINED_ALBEDO`: light then turns
 /// over several vertices, and joins from both ends share the turn. Measured on the bench's dense
 /// forward medium (g 0.9, τ 3) over an α 0.01 metal under an α 0.05 coat, against GHZ18: ours
 /// 0.88/1.04/1.51x off-specular (a turn of 34°, beyond the phase's 26°), where the joins give
@@ -1640,7 +1648,11 @@ const CAMERA_VERTICES: usize = 8;
 fn bidirectional_pays(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
     let forward = match stack.slabs_of(1) {
         [slab] if slab.scatters => match slab.phase {
-            crate::medium::Phase::Hg(g) if g >= PEAKED_PHASE => Some(g),
+            crate::medium::Phase::Hg(g)
+                if g >= PEAKED_PHASE && slab.albedo.max_element() <= MAX_JOINED_ALBEDO =>
+            {
+                Some(g)
+            }
             _ => None,
         },
         _ => None,
@@ -2344,6 +2356,13 @@ mod tests {
             include_str!("../../bench/materials/ghz18_conductor.json"),
             include_str!("../../bench/materials/car_paint.json"),
         ];
+        let bright = include_str!("../../bench/materials/dense_forward_near_specular.json")
+            .replace("[0.5, 0.8, 0.95]", "[0.5, 0.8, 0.99]");
+        assert!(!bidirectional_pays(
+            &stack(&bright),
+            dir(30.0, 0.0),
+            dir(45.0, 90.0)
+        ));
         for json in others {
             let s = stack(json);
             for &(ti, pi, to, po) in &pairs {

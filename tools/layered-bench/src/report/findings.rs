@@ -106,7 +106,8 @@ fn ghz18_stand_in(r: &Report, o: &mut String) {
                 o,
                 " on the regime where theirs is known (a coat over a dense forward medium over an \
                  α 0.01 conductor), their relative variance of one path was {:.1}–{:.1} and the \
-                 stand-in's is {a:.2}–{b:.2} ({}, over the direction pairs, channel mean).",
+                 stand-in's is at most {b:.2} ({}, its noisiest direction pair, channel mean; \
+                 {a:.1e} at its quietest).",
                 AUTHORS_DENSE_FORWARD_REL_VAR.0,
                 AUTHORS_DENSE_FORWARD_REL_VAR.1,
                 forward.join(", "),

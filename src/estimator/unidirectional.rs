@@ -1639,9 +1639,9 @@ const MAX_JOINED_ALBEDO: f32 = 0.96;
 /// three-way strategies would apply (`scattering_gap_pays`: base roughness below 0.075,
 /// reduced depth below 2), and the turn from the base's mirror direction to the exit, inside
 /// the gap, wider than the phase function's mean angle (cosine below `g`), with albedos up to
-/// `MAX_JOINED_ALBEDO`: light then turns
-/// over several vertices, and joins from both ends share the turn. Measured on the bench's dense
-/// forward medium (g 0.9, τ 3) over an α 0.01 metal under an α 0.05 coat, against GHZ18: ours
+/// `MAX_JOINED_ALBEDO`: light then turns over several vertices, and joins from both ends share
+/// the turn. Measured on the bench's dense forward medium (g 0.9, τ 3) over an α 0.01 metal
+/// under an α 0.05 coat, against GHZ18: ours
 /// 0.88/1.04/1.51x off-specular (a turn of 34°, beyond the phase's 26°), where the joins give
 /// 1.56/1.46/1.13x; at its other pairs (turns of 10° and less) ours leads GHZ18 2.7-37x. No
 /// other bench stack qualifies. A function of the stack and the directions, so unbiased.

@@ -6,7 +6,7 @@
 //!
 //! | estimator | eval | sample, pdf | cannot evaluate |
 //! |---|---|---|---|
-//! | unidirectional (the paper's) | `unidirectional.rs` | shared | - |
+//! | unidirectional (the paper's) | `unidirectional.rs` (GHZ18's joins, cut, in one regime) | shared | - |
 //! | bidirectional (GHZ18) | `bidirectional.rs` | shared | exact smooth interfaces |
 //! | random walk (pbrt-v4) | `random_walk.rs` | shared | - |
 //! | approximate (Belcour 2018) | `approximate.rs` | its own, exact for its eval | - |

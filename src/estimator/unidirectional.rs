@@ -1646,24 +1646,25 @@ const MAX_JOINED_ALBEDO: f32 = 0.96;
 /// 1.56/1.46/1.13x; at its other pairs (turns of 10° and less) ours leads GHZ18 2.7-37x. No
 /// other bench stack qualifies. A function of the stack and the directions, so unbiased.
 fn bidirectional_pays(stack: &Stack, wi: Vec3, wo: Vec3) -> bool {
-    let forward = match stack.slabs_of(1) {
-        [slab] if slab.scatters => match slab.phase {
-            crate::medium::Phase::Hg(g)
-                if g >= PEAKED_PHASE && slab.albedo.max_element() <= MAX_JOINED_ALBEDO =>
-            {
-                Some(g)
+    // `three_way` first: it requires the two interfaces (and so the gap) the rest looks at.
+    if !three_way(stack, wi, wo)
+        || !stack.interfaces[1].is_opaque()
+        || super::bidirectional::unsupported(stack)
+        || !scattering_gap_pays(stack)
+    {
+        return false;
+    }
+    match stack.slabs_of(1) {
+        [slab] if slab.scatters && slab.albedo.max_element() <= MAX_JOINED_ALBEDO => {
+            match slab.phase {
+                crate::medium::Phase::Hg(g) if g >= PEAKED_PHASE => {
+                    mirror_turn_cos(stack, wi, wo) < g
+                }
+                _ => false,
             }
-            _ => None,
-        },
-        _ => None,
-    };
-    forward.is_some_and(|g| {
-        three_way(stack, wi, wo)
-            && stack.interfaces[1].is_opaque()
-            && !super::bidirectional::unsupported(stack)
-            && scattering_gap_pays(stack)
-            && mirror_turn_cos(stack, wi, wo) < g
-    })
+        }
+        _ => false,
+    }
 }
 
 /// The cosine of the angle, inside the gap under the top, between light that refracted from

@@ -393,19 +393,24 @@ pub fn eval_capped(
 ) -> Rgb {
     let (mut light, mut camera) = (Path::new(), Path::new());
     trace(stack, -wi, true, rng, stats, &mut light, MAX_VERTICES);
-    trace(
-        stack,
-        -wo,
-        false,
-        rng,
-        stats,
-        &mut camera,
-        camera_vertices.max(1),
-    );
-    let sums = Sums::new(&light, &camera, camera_vertices.max(1));
+    let cap = camera_vertices.max(1);
+    trace(stack, -wo, false, rng, stats, &mut camera, cap);
+    let sums = Sums::new(&light, &camera, cap);
     join_all(stack, wi, wo, &light, &camera, |j, mirror| {
         sums.weight(&light, &camera, j, mirror)
     })
+}
+
+/// Where a join leaves from: the direction, throughput, gap and depth of vertex `v`'s sampled
+/// way on, or of the exterior's `entry` direction (`v` None); None if `v` sampled none.
+fn launch(stack: &Stack, v: Option<&Vertex>, entry: Vec3) -> Option<(Vec3, Rgb, usize, f32)> {
+    let (d, beta) = match v {
+        None => (entry, Rgb::ONE),
+        Some(v) if v.dir_fwd > 0.0 => (v.leave, v.beta_out),
+        _ => return None,
+    };
+    let (g, z) = departure(stack, v, d);
+    Some((d, beta, g, z))
 }
 
 /// Every join of the two subpaths, each weighted by `weight(join, from the camera)`.
@@ -421,12 +426,9 @@ fn join_all(
     // From the light: x_s (or the entry, s = 0) along its sampled direction to y_t.
     for s in 0..=light.len() {
         let x = if s == 0 { None } else { Some(&light[s - 1]) };
-        let (d, beta_l) = match x {
-            None => (-wi, Rgb::ONE),
-            Some(x) if x.dir_fwd > 0.0 => (x.leave, x.beta_out),
-            _ => continue,
+        let Some((d, beta_l, g, zx)) = launch(stack, x, -wi) else {
+            continue;
         };
-        let (g, zx) = departure(stack, x, d);
         let x_medium = x.is_some_and(|x| matches!(x.kind, Kind::Medium(_)));
         for t in 1..=camera.len() {
             let y = &camera[t - 1];
@@ -459,12 +461,9 @@ fn join_all(
     // From the camera: y_t (or the exit, t = 0) along its sampled direction to x_s.
     for t in 0..=camera.len() {
         let y = if t == 0 { None } else { Some(&camera[t - 1]) };
-        let (d, beta_c) = match y {
-            None => (-wo, Rgb::ONE),
-            Some(y) if y.dir_fwd > 0.0 => (y.leave, y.beta_out),
-            _ => continue,
+        let Some((d, beta_c, g, zy)) = launch(stack, y, -wo) else {
+            continue;
         };
-        let (g, zy) = departure(stack, y, d);
         // The light's receiver of the joining segment is y (the exterior counts as a medium).
         let y_medium = y.is_none_or(|y| matches!(y.kind, Kind::Medium(_)));
         let y_collides = y.is_some_and(|y| matches!(y.kind, Kind::Medium(_)));

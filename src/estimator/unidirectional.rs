@@ -2322,26 +2322,31 @@ mod tests {
         unconditional_channels(&stack, &stack.slabs_of(1)[0], made)
     }
 
+    /// The bench's direction pairs (θi, φi, θo, φo in degrees): normal, oblique, grazing,
+    /// near-specular, off-specular.
+    const PAIRS: [(f32, f32, f32, f32); 5] = [
+        (0.0, 0.0, 0.0, 0.0),
+        (60.0, 0.0, 40.0, 180.0),
+        (85.0, 0.0, 80.0, 180.0),
+        (30.0, 0.0, 31.0, 180.0),
+        (30.0, 0.0, 45.0, 90.0),
+    ];
+
+    /// The direction at polar angle `t` and azimuth `p` (degrees).
+    fn dir(t: f32, p: f32) -> Vec3 {
+        let (t, p) = (t.to_radians(), p.to_radians());
+        Vec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos())
+    }
+
     /// The bidirectional joins apply to the bench's dense forward medium over a narrow metal at
     /// its off-specular pair only (a turn of 34° against the g 0.9 phase's 26°), not at its
     /// other pairs nor to any other bench stack at any pair.
     #[test]
     fn bidirectional_joins_only_where_the_turn_is_wide() {
-        let pairs = [
-            (0.0, 0.0, 0.0, 0.0),
-            (60.0, 0.0, 40.0, 180.0),
-            (85.0, 0.0, 80.0, 180.0),
-            (30.0, 0.0, 31.0, 180.0),
-            (30.0, 0.0, 45.0, 90.0),
-        ];
-        let dir = |t: f32, p: f32| {
-            let (t, p) = (t.to_radians(), p.to_radians());
-            Vec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos())
-        };
         let dense = stack(include_str!(
             "../../bench/materials/dense_forward_near_specular.json"
         ));
-        for (i, &(ti, pi, to, po)) in pairs.iter().enumerate() {
+        for (i, &(ti, pi, to, po)) in PAIRS.iter().enumerate() {
             let want = i == 4;
             assert_eq!(
                 bidirectional_pays(&dense, dir(ti, pi), dir(to, po)),
@@ -2366,7 +2371,7 @@ mod tests {
         ));
         for json in others {
             let s = stack(json);
-            for &(ti, pi, to, po) in &pairs {
+            for &(ti, pi, to, po) in &PAIRS {
                 assert!(!bidirectional_pays(&s, dir(ti, pi), dir(to, po)));
             }
         }
@@ -2394,20 +2399,9 @@ mod tests {
             include_str!("../../bench/materials/table.json"),
             include_str!("../../bench/materials/car_paint.json"),
         ];
-        let pairs = [
-            (0.0, 0.0, 0.0, 0.0),
-            (60.0, 0.0, 40.0, 180.0),
-            (85.0, 0.0, 80.0, 180.0),
-            (30.0, 0.0, 31.0, 180.0),
-            (30.0, 0.0, 45.0, 90.0),
-        ];
-        let dir = |t: f32, p: f32| {
-            let (t, p) = (t.to_radians(), p.to_radians());
-            Vec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos())
-        };
         for (i, json) in simple.into_iter().enumerate() {
             let s = stack(json);
-            for &(ti, pi, to, po) in &pairs {
+            for &(ti, pi, to, po) in &PAIRS {
                 let (wi, wo) = (dir(ti, pi), dir(to, po));
                 assert!(!three_way_pays(&s, wi, wo) && !full(&s, wi, wo));
                 let n1 = exit_samples(&s, Exit::of(&s, wo), false, wi);
